@@ -1,0 +1,48 @@
+cmake_minimum_required(VERSION 3.18)
+project(softarm LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(SOFTARM_BUILD_TESTS "Build the C++ unit tests (GoogleTest, ctest)" ON)
+option(SOFTARM_BUILD_PYTHON "Build the nanobind extension module" ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+# Debian's libsundials-dev ships CMake config files for SUNDIALS.
+find_package(SUNDIALS REQUIRED)
+
+add_library(softarm_core STATIC
+  cpp/src/rod_model.cpp
+  cpp/src/workspace.cpp
+  cpp/src/arclength.cpp
+  cpp/src/shooting.cpp
+  cpp/src/stepper.cpp
+)
+target_include_directories(softarm_core PUBLIC cpp/include)
+target_link_libraries(softarm_core PUBLIC Eigen3::Eigen
+  SUNDIALS::kinsol_shared SUNDIALS::nvecserial_shared SUNDIALS::sunlinsoldense_shared
+  SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsolband_shared SUNDIALS::sunmatrixband_shared)
+set_target_properties(softarm_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_compile_options(softarm_core PRIVATE -O3 -Wall -Wextra)
+
+if(SOFTARM_BUILD_PYTHON)
+  find_package(Python 3.10 COMPONENTS Interpreter Development.Module REQUIRED)
+  execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+                  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
+  find_package(nanobind CONFIG REQUIRED)
+  nanobind_add_module(_core NB_STATIC cpp/bindings/module.cpp)
+  target_link_libraries(_core PRIVATE softarm_core)
+  install(TARGETS _core LIBRARY DESTINATION softarm)
+endif()
+
+if(SOFTARM_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_executable(softarm_core_tests cpp/tests/test_core.cpp)
+  target_link_libraries(softarm_core_tests PRIVATE softarm_core GTest::gtest GTest::gtest_main)
+  include(GoogleTest)
+  gtest_discover_tests(softarm_core_tests)
+endif()

@@ -1,0 +1,7 @@
+"""softarm: Cosserat-rod dynamics, certified controllers and lab hardware for soft arms.
+
+The compiled core (``softarm._core``) is imported lazily by the modules that need it, so the
+pure-Python parts (beam synthesis, identification, hardware drivers) work on their own.
+"""
+
+__version__ = "0.1.0"

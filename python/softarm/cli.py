@@ -1,0 +1,78 @@
+"""The ``softarm`` command line.
+
+Each subcommand lives in its own module and is imported only when it runs, so a missing optional
+dependency of one command never breaks another. Every entry is ``"module:function"`` where the
+function takes the remaining argv (list of str) and returns an exit code.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("softarm.experiments.demo:main", "release the tapered hydrogel arm in water"),
+    "validate": ("softarm.experiments.validate:main", "check the rod solver against known answers"),
+    "sim-devices": ("softarm.hardware.cli:sim_devices_main", "start simulated lab devices"),
+    "record": ("softarm.hardware.cli:record_main", "record an experiment from a scenario file"),
+}
+
+REPRODUCE: dict[str, tuple[str, str]] = {
+    "cosserat-tracking": (
+        "softarm.experiments.cosserat_tracking:main",
+        "Section 3.1: inverse-dynamics configuration tracking (Figs. 3.2-3.6)",
+    ),
+    "beam-hinf": (
+        "softarm.experiments.beam_hinf:main",
+        "Section 2.1: tridiagonal H-infinity control of the beam (Figs. 2.2-2.5)",
+    ),
+    "manipulator": (
+        "softarm.experiments.manipulator:main",
+        "Section 2.2: 2-DOF hydrogel manipulator (Tables 2.2, 2.4)",
+    ),
+}
+
+
+def _usage() -> str:
+    lines = ["usage: softarm <command> [options]", "", "commands:"]
+    for name, (_, text) in COMMANDS.items():
+        lines.append(f"  {name:<20s}{text}")
+    lines.append(f"  {'reproduce <target>':<20s}regenerate a part of the dissertation:")
+    for name, (_, text) in REPRODUCE.items():
+        lines.append(f"      {name:<18s}{text}")
+    lines.append("")
+    lines.append("Run 'softarm <command> --help' for the options of a command.")
+    return "\n".join(lines)
+
+
+def _run(target: str, argv: list[str]) -> int:
+    module_name, func_name = target.split(":")
+    module = importlib.import_module(module_name)
+    return int(getattr(module, func_name)(argv) or 0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        print(_usage())
+        return 0
+    cmd, rest = argv[0], argv[1:]
+    if cmd == "reproduce":
+        if not rest or rest[0] in ("-h", "--help"):
+            print(_usage())
+            return 0 if rest else 2
+        target = rest[0]
+        if target not in REPRODUCE:
+            print(f"softarm reproduce: unknown target {target!r}; "
+                  f"choose one of {', '.join(REPRODUCE)}", file=sys.stderr)
+            return 2
+        return _run(REPRODUCE[target][0], rest[1:])
+    if cmd not in COMMANDS:
+        print(f"softarm: unknown command {cmd!r}; choose one of "
+              f"{', '.join(list(COMMANDS) + ['reproduce'])}", file=sys.stderr)
+        return 2
+    return _run(COMMANDS[cmd][0], rest)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
