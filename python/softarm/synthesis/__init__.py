@@ -1,0 +1,1 @@
+"""Controller synthesis (H-infinity LMI designs, observers)."""
