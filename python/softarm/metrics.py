@@ -82,3 +82,23 @@ def fit_percent(actual, reference) -> float:
     if np.any(den <= 0):
         raise ValueError("reference is constant in some channel; fit is undefined")
     return float(np.mean(100.0 * (1.0 - num / den)))
+
+
+def euclidean_mae(actual, reference) -> float:
+    """Mean over time of the Euclidean distance between points, shape (T, C) -> float.
+
+    The "x - y MAE" of Tables 2.2-2.3 (mean tip-position error in the plane).
+    """
+    y, r = _pair(actual, reference)
+    return float(np.mean(np.linalg.norm(y - r, axis=1)))
+
+
+def euclidean_nmae_percent(actual, reference) -> float:
+    """:func:`euclidean_mae` over the diagonal of the reference's bounding box, in percent.
+
+    The "x - y NMAE" of Tables 2.2-2.3: the printed values equal x-y MAE divided by
+    sqrt(range_x^2 + range_y^2) of the reference (e.g. 0.131 mm / 1.612 mm = 8.1 %).
+    """
+    y, r = _pair(actual, reference)
+    diag = float(np.linalg.norm(_range(r, None)))
+    return 100.0 * euclidean_mae(y, r) / diag
