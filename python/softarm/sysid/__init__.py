@@ -1,0 +1,1 @@
+"""Black-box linear state-space identification (PO-MOESP subspace + output-error PEM)."""
