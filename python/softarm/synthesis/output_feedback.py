@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 import scipy.linalg as sla
+from scipy.optimize import minimize
 
 from softarm.synthesis.observer import check_detectable, check_stabilizable
 
@@ -239,14 +240,18 @@ def _p_step(pl: GeneralizedPlant, F: np.ndarray, eps: float):
 
 
 def hinf_static_output_feedback(plant: GeneralizedPlant, gamma_slack: float = 1.05,
-                                ccl_iterations: int = 30, alternations: int = 5,
+                                ccl_iterations: int = 30, alternations: int = 30,
+                                gamma_raises: int = 6, polish: bool = True,
                                 eps: float = 1e-7) -> SOFResult:
     """Static H-inf output feedback u = F y by the Duan-Yu conditions with P1 P2 = I.
 
     1. gamma_dyn = min gamma s.t. the theorem's LMIs (a lower bound, full-order dynamic).
     2. At gamma = gamma_slack * gamma_dyn, cone complementarity: minimize trace(P1_k P2 + P2_k P1)
-       subject to the LMIs until trace(P1 P2) is close to n (P1 = P2^-1).
+       subject to the LMIs until ||P1 P2 - I|| is small (P1 = P2^-1); if it stalls, raise gamma
+       by 25 % (at most ``gamma_raises`` times) and repeat.
     3. F-step with P = P1 fixed (bounded-real LMI linear in F), then alternate P- and F-steps.
+    4. ``polish``: Nelder-Mead on the certified norm over the entries of F, then a final P-step
+       so that ``gamma_lmi`` is the bounded-real LMI bound of the returned gain.
 
     Returns an :class:`SOFResult`; ``gamma_certified`` is the python-control norm of the closed
     loop and is <= gamma_lmi up to solver tolerance. Raises ValueError for an unstabilizable or
@@ -260,18 +265,22 @@ def hinf_static_output_feedback(plant: GeneralizedPlant, gamma_slack: float = 1.
     g_fix = gamma_slack * g_dyn
     X = cp.Variable((n, n), symmetric=True)
     Y = cp.Variable((n, n), symmetric=True)
-    Xk, Yk = np.eye(n), np.eye(n)
     resid = np.inf
     it = 0
-    cons = _duan_yu_constraints(pl, X, Y, g_fix, eps)
-    for it in range(1, ccl_iterations + 1):
-        prob = cp.Problem(cp.Minimize(cp.trace(Xk @ Y + Yk @ X)), cons)
-        _solve(prob)
-        Xk, Yk = np.asarray(X.value), np.asarray(Y.value)
-        Xk, Yk = 0.5 * (Xk + Xk.T), 0.5 * (Yk + Yk.T)
-        resid = float(np.linalg.norm(Xk @ Yk - np.eye(n)) / np.sqrt(n))
+    for _attempt in range(gamma_raises + 1):
+        Xk, Yk = np.eye(n), np.eye(n)
+        cons = _duan_yu_constraints(pl, X, Y, g_fix, eps)
+        for it in range(1, ccl_iterations + 1):                # cone complementarity
+            prob = cp.Problem(cp.Minimize(cp.trace(Xk @ Y + Yk @ X)), cons)
+            _solve(prob)
+            Xk, Yk = np.asarray(X.value), np.asarray(Y.value)
+            Xk, Yk = 0.5 * (Xk + Xk.T), 0.5 * (Yk + Yk.T)
+            resid = float(np.linalg.norm(Xk @ Yk - np.eye(n)) / np.sqrt(n))
+            if resid < 1e-3:
+                break
         if resid < 1e-3:
             break
+        g_fix *= 1.25                       # P1 P2 = I not reachable here: relax the level
     best_F, best_g = None, np.inf
     P = Xk
     for _ in range(alternations):
@@ -279,7 +288,7 @@ def hinf_static_output_feedback(plant: GeneralizedPlant, gamma_slack: float = 1.
             F, g_lmi = _f_step(pl, P, eps)
         except RuntimeError:
             break
-        if g_lmi < best_g - 1e-9:
+        if g_lmi < best_g * (1 - 1e-6):
             best_F, best_g = F, g_lmi
         else:
             break
@@ -290,4 +299,18 @@ def hinf_static_output_feedback(plant: GeneralizedPlant, gamma_slack: float = 1.
     cert = certified_norm(plant, best_F)
     if not np.isfinite(cert):
         raise RuntimeError("the static gain from the LMIs does not stabilize the plant")
+    if polish:
+        # local descent on the true closed-loop norm (F-P alternation tends to stall), then a
+        # P-step LMI at the final gain so the reported bound is again an LMI certificate
+        shape = best_F.shape
+        res = minimize(lambda f: certified_norm(plant, f.reshape(shape)), best_F.ravel(),
+                       method="Nelder-Mead", options={"maxiter": 400 * best_F.size,
+                                                      "xatol": 1e-6, "fatol": 1e-9})
+        if res.fun < cert:
+            try:
+                _, g_new = _p_step(pl, res.x.reshape(shape), eps)
+                best_F, best_g = res.x.reshape(shape), g_new
+                cert = certified_norm(plant, best_F)
+            except RuntimeError:
+                pass
     return SOFResult(best_F, best_g, cert, g_dyn, resid, it)
