@@ -64,7 +64,7 @@ def tracking_plant(A, B, C, D, variant: str = "error") -> GeneralizedPlant:
         D21 = [I -D -I], D22 = -D; then u = F y_m with F = -K_Hinf.
     """
     A, B, C, D = (np.asarray(M, dtype=float) for M in (A, B, C, D))
-    n, m = B.shape
+    n = B.shape[0]
     p = C.shape[0]
     Z = np.zeros((n, p))
     I = np.eye(p)
@@ -204,7 +204,6 @@ def dynamic_lower_bound(plant: GeneralizedPlant, eps: float = 1e-7) -> float:
 
 def _f_step(pl: GeneralizedPlant, P: np.ndarray, eps: float):
     """min gamma over F with the Lyapunov matrix P fixed (bounded-real LMI, linear in F)."""
-    n = pl.A.shape[0]
     nu, ny = pl.B2.shape[1], pl.C2.shape[0]
     nw, nz = pl.B1.shape[1], pl.C1.shape[0]
     if np.any(pl.D22):
@@ -220,7 +219,6 @@ def _f_step(pl: GeneralizedPlant, P: np.ndarray, eps: float):
                  [Ccl, Dcl, -g * np.eye(nz)]])
     prob = cp.Problem(cp.Minimize(g), [_lmi_margin(0.5 * (M + M.T), eps)])
     _solve(prob)
-    del n
     return np.asarray(F.value), float(g.value)
 
 
