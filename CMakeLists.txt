@@ -20,6 +20,7 @@ add_library(softarm_core STATIC
   cpp/src/arclength.cpp
   cpp/src/shooting.cpp
   cpp/src/stepper.cpp
+  cpp/src/controller.cpp
 )
 target_include_directories(softarm_core PUBLIC cpp/include)
 target_link_libraries(softarm_core PUBLIC Eigen3::Eigen
@@ -27,13 +28,17 @@ target_link_libraries(softarm_core PUBLIC Eigen3::Eigen
   SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsolband_shared SUNDIALS::sunmatrixband_shared)
 set_target_properties(softarm_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(softarm_core PRIVATE -O3 -Wall -Wextra)
+option(SOFTARM_NATIVE "Optimize for the building machine's CPU (-march=native)" ON)
+if(SOFTARM_NATIVE)
+  target_compile_options(softarm_core PRIVATE -march=native)
+endif()
 
 if(SOFTARM_BUILD_PYTHON)
   find_package(Python 3.10 COMPONENTS Interpreter Development.Module REQUIRED)
   execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
                   OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
   find_package(nanobind CONFIG REQUIRED)
-  nanobind_add_module(_core NB_STATIC cpp/bindings/module.cpp)
+  nanobind_add_module(_core NB_STATIC cpp/bindings/module.cpp cpp/bindings/controller.cpp)
   target_link_libraries(_core PRIVATE softarm_core)
   install(TARGETS _core LIBRARY DESTINATION softarm)
 endif()

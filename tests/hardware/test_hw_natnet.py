@@ -281,3 +281,24 @@ def test_fuzz_mutated_frames(k, version, edits, cut):
     c.version = version
     c._on_packet(nn.make_packet(nn.NAT_FRAMEOFDATA, raw))
     assert c.stats.frames + c.stats.malformed == 1
+
+
+def test_client_without_thread_polled_by_the_caller(client_factory):
+    """The real-time loop's mode: no receiver thread, poll() each cycle, keep-alives from poll."""
+    with MotiveSimServer(pcc_arm_source(), rate_hz=240.0, client_timeout_s=0.5,
+                         keep_sent=True) as srv:
+        c = client_factory(command_port=srv.command_port, background=False,
+                           keepalive_interval_s=0.1)
+        assert c.connect().version == (4, 1)
+        assert c._thread is None
+        assert [rb.id for rb in c.model_definitions().rigid_bodies] == [1, 2]
+        got = []
+        t_end = time.monotonic() + 1.2        # longer than the server's client timeout
+        while time.monotonic() < t_end:
+            c.poll()
+            got.extend(c.drain())
+            time.sleep(0.001)
+    assert c.stats.keepalives_sent >= 8
+    assert len(got) >= 0.9 * 1.2 * 240
+    first = srv.sent.index(got[0])
+    assert got == srv.sent[first:first + len(got)]

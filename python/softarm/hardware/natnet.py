@@ -23,6 +23,7 @@ Malformed packets never raise out of the receiver: they are dropped and counted 
 from __future__ import annotations
 
 import collections
+import select
 import socket
 import struct
 import threading
@@ -534,14 +535,20 @@ class NatNetClient:
     keepalive_interval_s : period of NAT_KEEPALIVE in unicast (Motive drops silent clients).
     length_scale : factor from streamed length units to metres (1.0 if Motive streams metres).
     queue_size : frames buffered for get_frame(); the oldest are dropped (and counted) beyond.
+    background : receive in a thread. With False nothing runs behind the caller's back: the
+        caller (e.g. a real-time loop) calls poll() every cycle, which reads what has arrived
+        without blocking and sends keep-alives. A second Python thread in a real-time process
+        would hold the GIL at the moment the loop wakes up, so the fixed-rate loop uses False.
     """
 
     def __init__(self, server_address: str = "127.0.0.1", *, local_interface: str = "127.0.0.1",
                  command_port: int = DEFAULT_COMMAND_PORT, data_port: int = DEFAULT_DATA_PORT,
                  multicast: bool = False, multicast_group: str = DEFAULT_MULTICAST_GROUP,
                  timeout_s: float = 0.5, retries: int = 3, keepalive_interval_s: float = 1.0,
-                 length_scale: float = 1.0, queue_size: int = 4096) -> None:
+                 length_scale: float = 1.0, queue_size: int = 4096,
+                 background: bool = True) -> None:
         self.server_address = server_address
+        self.background = bool(background)
         self.local_interface = local_interface
         self.command_port = int(command_port)
         self.data_port = int(data_port)
@@ -565,6 +572,7 @@ class NatNetClient:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._keepalive = True
+        self._next_keepalive = 0.0
 
     # ---- lifecycle ------------------------------------------------------------------------
     def connect(self) -> ServerInfo:
@@ -575,8 +583,9 @@ class NatNetClient:
         if self.multicast:
             self._data = self._join_multicast()
         self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="NatNetClient", daemon=True)
-        self._thread.start()
+        if self.background:
+            self._thread = threading.Thread(target=self._run, name="NatNetClient", daemon=True)
+            self._thread.start()
         try:
             payload = self._request(NAT_CONNECT, b"Ping\x00" + bytes((4, 1, 0, 0)),
                                     NAT_SERVERINFO, "connect")
@@ -647,7 +656,7 @@ class NatNetClient:
                     remaining = deadline - time.monotonic()
                     if remaining <= 0:
                         break
-                    self._cond.wait(remaining)
+                    self._wait(remaining)
         raise NatNetTimeout(f"no answer to {what} from {self.server_address}:{self.command_port} "
                             f"after {self.retries} attempts of {self.timeout_s} s (is Motive "
                             f"streaming, and is the command port right?)")
@@ -685,8 +694,22 @@ class NatNetClient:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     return None
-                self._cond.wait(remaining)
+                self._wait(remaining)
             return self._frames.popleft()
+
+    def _wait(self, timeout_s: float) -> None:
+        """Wait for news with the condition held: from the thread, or by receiving ourselves."""
+        if self.background:
+            self._cond.wait(timeout_s)
+        else:
+            self._pump(min(timeout_s, 0.05))
+
+    def poll(self) -> int:
+        """Receive what has arrived, without blocking, and send a keep-alive when due.
+        Returns the number of datagrams handled. Only for ``background=False``."""
+        n = self._pump(0.0)
+        self._maybe_keepalive()
+        return n
 
     def latest(self) -> MocapFrame | None:
         """Most recent frame (non-blocking), or None if none arrived yet."""
@@ -700,35 +723,45 @@ class NatNetClient:
         return out
 
     # ---- receiver thread ------------------------------------------------------------------
-    def _run(self) -> None:
-        import select
-
-        socks = [s for s in (self._cmd, self._data) if s is not None]
-        next_keepalive = time.monotonic() + self.keepalive_interval_s
-        while not self._stop.is_set():
-            try:
-                ready, _, _ = select.select(socks, [], [], 0.05)
-            except (OSError, ValueError):
-                return
-            for s in ready:
-                # read everything queued, bounded so one busy socket cannot starve the loop
-                for _ in range(256):
-                    try:
-                        data = s.recv(65536, socket.MSG_DONTWAIT)
-                    except (BlockingIOError, InterruptedError):
-                        break
-                    except OSError:
-                        return
-                    self._on_packet(data)
-            now = time.monotonic()
-            if (not self.multicast and self.server_info is not None and self._keepalive
-                    and now >= next_keepalive):
+    def _pump(self, timeout_s: float) -> int:
+        """Wait up to ``timeout_s`` for datagrams and handle all that are queued."""
+        socks = [x for x in (self._cmd, self._data) if x is not None]
+        try:
+            ready, _, _ = select.select(socks, [], [], timeout_s)
+        except (OSError, ValueError):
+            return 0
+        n = 0
+        for sock in ready:
+            # read everything queued, bounded so one busy socket cannot starve the caller
+            for _ in range(256):
                 try:
-                    self._send(NAT_KEEPALIVE, b"")
-                    self.stats.keepalives_sent += 1
+                    data = sock.recv(65536, socket.MSG_DONTWAIT)
+                except (BlockingIOError, InterruptedError):
+                    break
                 except OSError:
-                    self.stats.errors.append("keepalive not sent")
-                next_keepalive = now + self.keepalive_interval_s
+                    return n
+                self._on_packet(data)
+                n += 1
+        return n
+
+    def _maybe_keepalive(self) -> None:
+        now = time.monotonic()
+        if (not self.multicast and self.server_info is not None and self._keepalive
+                and now >= self._next_keepalive):
+            try:
+                self._send(NAT_KEEPALIVE, b"")
+                self.stats.keepalives_sent += 1
+            except OSError:
+                self.stats.errors.append("keepalive not sent")
+            self._next_keepalive = now + self.keepalive_interval_s
+
+    def _run(self) -> None:
+        self._next_keepalive = time.monotonic() + self.keepalive_interval_s
+        while not self._stop.is_set():
+            if self._cmd is None:
+                return
+            self._pump(0.05)
+            self._maybe_keepalive()
 
     def _on_packet(self, data: bytes) -> None:
         """Decode one datagram. Never raises: bad packets are counted and dropped."""

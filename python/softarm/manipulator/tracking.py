@@ -121,20 +121,21 @@ class TrackingResult:
 def track(model: ManipulatorModel, ctrl: LTIController, shape: str = "ellipse",
           noise_and_disturbance: bool = False, cycles: int = 3, dt_s: float = 0.02,
           period_s: float = signals.ELLIPSE_PERIOD_S, tip_load_counts=None,
-          ramp_s: float | None = None) -> TrackingResult:
+          ramp_s: float | None = None, phase: float = 0.0) -> TrackingResult:
     """Track a reference path of :mod:`signals` for ``cycles`` periods; score the last one.
 
     ``noise_and_disturbance`` adds (2.28) and (2.29). ``tip_load_counts`` (2,) adds a constant
     input-equivalent disturbance (PWM counts) representing a load on the tip. The reference starts
     at the operating point and blends smoothly onto the path over ``ramp_s`` seconds (default one
     period; like the approach paths of Fig. 2.11a), so the start does not demand a step.
+    ``phase`` shifts the path by a fraction of a period (0.5 = 180 degrees, Section 2.2.12).
     """
     if cycles < 1:
         raise ValueError(f"cycles must be >= 1, got {cycles}")
     d_mm = round(model.d_m * 1e3)
     n_steps = round(cycles * period_s / dt_s)
     t = np.arange(n_steps + 1) * dt_s
-    ref_tip = signals.reference_path(shape, t, d_mm=d_mm, period_s=period_s)
+    ref_tip = signals.reference_path(shape, t, d_mm=d_mm, period_s=period_s, phase=phase)
     ramp = period_s if ramp_s is None else float(ramp_s)
     if ramp > 0:
         blend = np.clip(t / ramp, 0.0, 1.0)

@@ -269,7 +269,7 @@ def servo_controller(A, B, C, Q_y: float = 1.0, Q_int: float = 1.0, R_u: float =
     F[:n, n:n + nd] = B @ H_d
     G = np.vstack([B, np.zeros((nd + nn, m))])
     H = np.hstack([C, np.zeros((p, nd)), H_n])
-    W = sla.block_diag(W_x * (B @ B.T + 1e-12 * np.eye(n)), W_exo * np.eye(nd + nn))
+    W = sla.block_diag(W_x * np.eye(n), W_exo * np.eye(nd + nn))
     L = kalman_gain(F, H, W, V_y * np.eye(p))
     Kz = np.hstack([K_x, H_d, np.zeros((m, nn))])   # u = -K_x x_hat - d_hat - K_q q
     Hn_z = np.hstack([np.zeros((p, n + nd)), H_n])  # n_hat = Hn_z z

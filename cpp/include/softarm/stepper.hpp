@@ -1,0 +1,55 @@
+// Time stepper: BDF-alpha in time (3.3), boundary-value solve in arc length per step (Alg. 4).
+#pragma once
+#include <memory>
+
+#include "softarm/shooting.hpp"
+
+namespace softarm {
+
+class Simulator {
+ public:
+  // dt [s] > 0; alpha in [-0.5, 0]: alpha = 0 is BDF2 (3.3), alpha = -0.5 the trapezoidal rule.
+  Simulator(const RodModel& model, double dt, double alpha,
+            std::unique_ptr<BoundarySolver> solver = nullptr);
+
+  const RodModel& model() const { return model_; }
+  Workspace& workspace() { return ws_; }
+  const Workspace& workspace() const { return ws_; }
+  double dt() const { return dt_; }
+  double alpha() const { return alpha_; }
+  double time() const { return ws_.t; }
+  const SolveReport& last_report() const { return report_; }
+  double force_scale() const { return ode_.force_scale(); }
+  double moment_scale() const { return ode_.moment_scale(); }
+
+  void add_term(NodeTerm* term) { ode_.terms.push_back(term); }
+  void clear_terms() { ode_.terms.clear(); }
+
+  // Advance one step of dt. Throws ConvergenceError (state unchanged) if the solve fails.
+  const SolveReport& step();
+  // Static equilibrium under the current loads, reached by `continuation_steps` load
+  // increments; the rod is then at rest (the next step starts the time history afresh).
+  const SolveReport& solve_static(int continuation_steps = 1);
+  // Section size per node relative to the reference (area scales with its square).
+  void set_dim_scale(const std::vector<double>& scale);
+  // Reset to the undeformed rod at rest at time t.
+  void reset(double t = 0.0);
+
+  double kinetic_energy() const;  // [J], including the tip mass
+  double elastic_energy() const;  // [J]
+
+ private:
+  void update_sections();
+  void fill_caches(bool with_history);
+  void commit(bool at_rest);
+  void throw_failure(const char* what) const;
+
+  RodModel model_;
+  Workspace ws_;
+  ArcLength ode_;
+  std::unique_ptr<BoundarySolver> solver_;
+  double dt_, alpha_;
+  SolveReport report_;
+};
+
+}  // namespace softarm

@@ -1,0 +1,33 @@
+// Small fixed-size types shared by the core. Column vectors, SI units throughout.
+#pragma once
+#include <Eigen/Dense>
+#include <stdexcept>
+#include <string>
+
+namespace softarm {
+
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+
+// Arc-length state: p(3), R(9, column-major), n(3), m(3), q(3), w(3).
+constexpr int kStateSize = 24;
+using State = Eigen::Matrix<double, kStateSize, 1>;
+
+inline Mat3 hat(const Vec3& a) {
+  Mat3 h;
+  h << 0, -a.z(), a.y(), a.z(), 0, -a.x(), -a.y(), a.x(), 0;
+  return h;
+}
+
+// Thrown for invalid model or call parameters; the message names the parameter.
+struct InvalidArgument : std::invalid_argument {
+  using std::invalid_argument::invalid_argument;
+};
+
+// Thrown when the boundary-value solver does not converge; carries the scaled residual.
+struct ConvergenceError : std::runtime_error {
+  double residual;
+  ConvergenceError(const std::string& what, double res) : std::runtime_error(what), residual(res) {}
+};
+
+}  // namespace softarm

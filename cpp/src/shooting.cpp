@@ -1,0 +1,164 @@
+#include "softarm/shooting.hpp"
+
+#include <kinsol/kinsol.h>
+#include <nvector/nvector_serial.h>
+#include <sunlinsol/sunlinsol_dense.h>
+#include <sunmatrix/sunmatrix_dense.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+namespace softarm {
+
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+
+struct ShootingSolver::Impl {
+  ShootingOptions opt;
+  SUNContext ctx = nullptr;
+  N_Vector u = nullptr, scale = nullptr;
+  SUNMatrix J = nullptr;
+  SUNLinearSolver LS = nullptr;
+  void* kmem = nullptr;
+  ArcLength* ode = nullptr;
+  Vec6 last_x, last_r;
+  int evals = 0;
+  // Jacobian model: valid once a difference Jacobian was taken; (u_prev, f_prev) is the
+  // previous point of this solve for the secant update.
+  Mat6 jm = Mat6::Zero();
+  bool jm_valid = false, need_fd = true, have_prev = false;
+  Vec6 u_prev, f_prev;
+
+  static int residual_cb(N_Vector uu, N_Vector ff, void* data) {
+    auto* self = static_cast<Impl*>(data);
+    const double* x = N_VGetArrayPointer(uu);
+    self->evals++;
+    self->last_x = Eigen::Map<const Vec6>(x);
+    double* f = N_VGetArrayPointer(ff);
+    const bool ok = self->ode->residual(x, f);
+    self->last_r = Eigen::Map<const Vec6>(f);
+    if (std::getenv("SOFTARM_DEBUG")) std::fprintf(stderr, "  F %.3e\n", self->last_r.cwiseAbs().maxCoeff());
+    // A non-finite integration is a recoverable error: KINSOL backtracks the step.
+    return ok ? 0 : 1;
+  }
+
+  // Called by KINSOL at every Newton iteration (max setup calls = 1).
+  static int jac_cb(N_Vector uu, N_Vector fu, SUNMatrix Jm, void* data, N_Vector, N_Vector) {
+    auto* self = static_cast<Impl*>(data);
+    const Eigen::Map<const Vec6> u0(N_VGetArrayPointer(uu)), f0(N_VGetArrayPointer(fu));
+    if (std::getenv("SOFTARM_DEBUG")) std::fprintf(stderr, "  jac need_fd %d valid %d\n", self->need_fd, self->jm_valid);
+    if (self->need_fd || !self->jm_valid || !self->opt.broyden) {
+      // Forward differences of the tip residual in the scaled base unknowns.
+      Vec6 x = u0, r;
+      for (int jcol = 0; jcol < 6; ++jcol) {
+        const double h = 1.5e-8 * std::max(1.0, std::fabs(u0[jcol]));
+        x[jcol] = u0[jcol] + h;
+        self->evals++;
+        if (!self->ode->residual(x.data(), r.data())) return 1;
+        x[jcol] = u0[jcol];
+        self->jm.col(jcol) = (r - f0) / h;
+      }
+      self->jm_valid = true;
+      if (std::getenv("SOFTARM_DEBUG")) { Eigen::JacobiSVD<Mat6> svd(self->jm); std::fprintf(stderr, "  FD jac cond %.3e smax %.3e\n", svd.singularValues()(0)/svd.singularValues()(5), svd.singularValues()(0)); }
+      self->need_fd = false;
+    } else if (self->have_prev) {
+      // Broyden's (good) update from the previous iterate of this solve.
+      const Vec6 s = u0 - self->u_prev, y = f0 - self->f_prev;
+      const double ss = s.squaredNorm();
+      if (ss > 0) self->jm += (y - self->jm * s) * (s.transpose() / ss);
+    }
+    self->u_prev = u0;
+    self->f_prev = f0;
+    self->have_prev = true;
+    for (int jcol = 0; jcol < 6; ++jcol) {
+      double* col = SUNDenseMatrix_Column(Jm, jcol);
+      for (int i = 0; i < 6; ++i) col[i] = self->jm(i, jcol);
+    }
+    return 0;
+  }
+
+  explicit Impl(const ShootingOptions& o) : opt(o) {
+    SUNContext_Create(nullptr, &ctx);
+    u = N_VNew_Serial(6, ctx);
+    scale = N_VNew_Serial(6, ctx);
+    N_VConst(1.0, u);
+    N_VConst(1.0, scale);
+    J = SUNDenseMatrix(6, 6, ctx);
+    LS = SUNLinSol_Dense(u, J, ctx);
+    kmem = KINCreate(ctx);
+    KINInit(kmem, residual_cb, u);
+    KINSetUserData(kmem, this);
+    KINSetLinearSolver(kmem, LS, J);
+    KINSetJacFn(kmem, jac_cb);
+    KINSetFuncNormTol(kmem, opt.tol);
+    KINSetScaledStepTol(kmem, 1e-15);
+    KINSetNumMaxIters(kmem, opt.max_iterations);
+    KINSetMaxSetupCalls(kmem, 1);
+    // The default cap is 1000 |u0|, i.e. 1 for a zero guess: too small for a first load step.
+    KINSetMaxNewtonStep(kmem, 1e8);
+    KINSetPrintLevel(kmem, 0);
+    KINSetErrHandlerFn(kmem, [](int, const char*, const char*, char*, void*) {}, nullptr);
+  }
+  ~Impl() {
+    KINFree(&kmem);
+    SUNLinSolFree(LS);
+    SUNMatDestroy(J);
+    N_VDestroy(u);
+    N_VDestroy(scale);
+    SUNContext_Free(&ctx);
+  }
+
+  int run(bool fresh, const Vec6& x0, long* iters) {
+    double* ud = N_VGetArrayPointer(u);
+    for (int i = 0; i < 6; ++i) ud[i] = x0[i];
+    if (fresh) need_fd = true;
+    have_prev = false;  // the residual changed with the step: no secant pair across steps
+    const int flag = KINSol(kmem, u, KIN_LINESEARCH, scale, scale);
+    KINGetNumNonlinSolvIters(kmem, iters);
+    return flag;
+  }
+};
+
+ShootingSolver::ShootingSolver(const ShootingOptions& opt) : impl_(new Impl(opt)) {}
+ShootingSolver::~ShootingSolver() = default;
+
+SolveReport ShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bool fresh) {
+  Impl& s = *impl_;
+  s.ode = &ode;
+  s.evals = 0;
+  const Vec6 x0 = x;
+  long iters = 0, total_iters = 0;
+  int flag = s.run(fresh, x0, &iters);
+  total_iters += iters;
+  bool ok = flag == KIN_SUCCESS || flag == KIN_INITIAL_GUESS_OK;
+  if (!ok && !fresh) {  // perhaps a poor secant model: retry with a difference Jacobian
+    flag = s.run(true, x0, &iters);
+    total_iters += iters;
+    ok = flag == KIN_SUCCESS || flag == KIN_INITIAL_GUESS_OK;
+  }
+  if (total_iters > s.opt.refresh_after || !ok) s.need_fd = true;
+  double* ud = N_VGetArrayPointer(s.u);
+  for (int i = 0; i < 6; ++i) x[i] = ud[i];
+
+  SolveReport rep;
+  rep.flag = flag;
+  rep.iterations = static_cast<int>(total_iters);
+  // The recorded node states must belong to the returned point; the last evaluation usually
+  // is that point, otherwise (a Jacobian update came last) integrate once more.
+  if (!(s.last_x == x)) {
+    Vec6 r;
+    ode.residual(x.data(), r.data());
+    s.last_r = r;
+    s.evals++;
+  }
+  double rmax = 0;
+  for (int i = 0; i < 6; ++i)
+    rmax = std::max(rmax, std::isfinite(s.last_r[i]) ? std::fabs(s.last_r[i]) : INFINITY);
+  rep.residual_evals = s.evals;
+  rep.residual = rmax;
+  rep.converged = ok && rmax <= 10 * s.opt.tol;
+  return rep;
+}
+
+}  // namespace softarm

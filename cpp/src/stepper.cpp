@@ -1,0 +1,242 @@
+#include "softarm/stepper.hpp"
+
+#include <cmath>
+#include <sstream>
+#include <utility>
+
+namespace softarm {
+
+Simulator::Simulator(const RodModel& model, double dt, double alpha,
+                     std::unique_ptr<BoundarySolver> solver)
+    : model_(model), ws_(model_), ode_(model_, ws_), solver_(std::move(solver)), dt_(dt), alpha_(alpha) {
+  if (!(std::isfinite(dt) && dt > 0)) throw InvalidArgument("dt must be a positive finite time step [s]");
+  if (!(std::isfinite(alpha) && alpha >= -0.5 && alpha <= 0.0))
+    throw InvalidArgument("alpha (BDF-alpha parameter) must be in [-0.5, 0]");
+  if (!solver_) solver_ = std::make_unique<ShootingSolver>();
+  reset(0.0);
+}
+
+void Simulator::reset(double t) {
+  ws_.t = t;
+  ws_.x_last.setZero();
+  ws_.x_prev.setZero();
+  ws_.x_prev2.setZero();
+  const double keep = ws_.load_scale;
+  ws_.load_scale = 0.0;  // the undeformed shape: no load, n = m = 0
+  solve_static(1);
+  ws_.load_scale = keep;
+}
+
+void Simulator::set_dim_scale(const std::vector<double>& scale) {
+  if (static_cast<int>(scale.size()) != model_.n_nodes())
+    throw InvalidArgument("dim_scale must have N+1 entries");
+  for (double s : scale)
+    if (!(std::isfinite(s) && s > 0)) throw InvalidArgument("dim_scale entries must be positive");
+  ws_.dim_scale = scale;
+  ws_.sections_dirty = true;
+}
+
+void Simulator::update_sections() {
+  if (!ws_.sections_dirty) return;
+  const int np = model_.n_points();
+  for (int k = 0; k < np; ++k) {
+    const int j = k / 2;
+    const double sc = (k % 2 == 0) ? ws_.dim_scale[j] : 0.5 * (ws_.dim_scale[j] + ws_.dim_scale[j + 1]);
+    ws_.sec[k] = model_.section(k, sc);
+  }
+  ws_.sections_dirty = false;
+}
+
+void Simulator::fill_caches(bool with_history) {
+  update_sections();
+  const double rho = model_.spec().rho;
+  const double buoy = rho - ws_.env.fluid_density;
+  ws_.has_drag = !ws_.env.drag.isZero(0.0);
+  const int np = model_.n_points();
+  for (int k = 0; k < np; ++k) {
+    const int j = k / 2;
+    const bool mid = (k % 2 == 1);
+    auto at = [&](const std::vector<Vec3>& a) -> Vec3 { return mid ? Vec3(0.5 * (a[j] + a[j + 1])) : a[j]; };
+    const SectionProps& s = ws_.sec[k];
+    PointCache& c = ws_.cache[k];
+    if (with_history) {
+      c.hv = at(ws_.hv);
+      c.hu = at(ws_.hu);
+      c.qh = at(ws_.qh);
+      c.wh = at(ws_.wh);
+    } else {
+      c.hv.setZero();
+      c.hu.setZero();
+      c.qh.setZero();
+      c.wh.setZero();
+    }
+    c.vstar = model_.v_star(k);
+    c.ustar = model_.u_star(k);
+    // (3.8): (K_se + c0 B_se) (v - v*) = R^T n - B_se (c0 v* + v_h), likewise u.
+    c.minv_se = (s.k_se + ws_.c0 * s.b_se).cwiseInverse();
+    c.minv_bt = (s.k_bt + ws_.c0 * s.b_bt).cwiseInverse();
+    c.cv = -c.minv_se.cwiseProduct(s.b_se.cwiseProduct(c.hv));
+    c.cu = -c.minv_bt.cwiseProduct(s.b_bt.cwiseProduct(c.hu));
+    c.rho_a = rho * s.area;
+    c.rho_j = rho * s.inertia;
+    // (3.22) gravity and buoyancy, plus the caller's distributed loads.
+    c.f_body = buoy * s.area * ws_.env.gravity + at(ws_.f_ext);
+    c.l_body = at(ws_.l_ext);
+  }
+}
+
+void Simulator::throw_failure(const char* what) const {
+  std::ostringstream m;
+  m << what << " did not converge at t = " << ws_.t << " s: scaled tip residual " << report_.residual
+    << " after " << report_.iterations << " iterations (solver flag " << report_.flag
+    << "); try a smaller load increment, a different dt, or more nodes";
+  throw ConvergenceError(m.str(), report_.residual);
+}
+
+void Simulator::commit(bool at_rest) {
+  const int nn = model_.n_nodes();
+  for (int j = 0; j < nn; ++j) {
+    if (at_rest) {
+      ws_.trial.q[j].setZero();
+      ws_.trial.w[j].setZero();
+      ws_.vt[j].setZero();
+      ws_.ut[j].setZero();
+      ws_.qt[j].setZero();
+      ws_.wt[j].setZero();
+      ws_.ev_prev[j] = ws_.trial.ev[j];
+      ws_.eu_prev[j] = ws_.trial.eu[j];
+      ws_.q_prev[j].setZero();
+      ws_.w_prev[j].setZero();
+    } else {
+      // (3.3): X_t = c0 X + X_h at the new step.
+      ws_.vt[j] = ws_.c0 * ws_.trial.ev[j] + ws_.hv[j];
+      ws_.ut[j] = ws_.c0 * ws_.trial.eu[j] + ws_.hu[j];
+      ws_.qt[j] = ws_.c0 * ws_.trial.q[j] + ws_.qh[j];
+      ws_.wt[j] = ws_.c0 * ws_.trial.w[j] + ws_.wh[j];
+      ws_.ev_prev[j] = ws_.cur.ev[j];
+      ws_.eu_prev[j] = ws_.cur.eu[j];
+      ws_.q_prev[j] = ws_.cur.q[j];
+      ws_.w_prev[j] = ws_.cur.w[j];
+    }
+  }
+  std::swap(ws_.cur, ws_.trial);
+}
+
+const SolveReport& Simulator::step() {
+  // BDF-alpha coefficients (Till et al. 2019); alpha = 0 gives (3.3). The first step after rest
+  // of a two-step formula is an implicit Euler step; the trapezoidal rule (alpha = -0.5) needs
+  // only X and X_t, which are exact at rest.
+  const bool startup = ws_.steps_since_rest == 0 && alpha_ != -0.5;
+  if (startup) {
+    ws_.c0 = 1.0 / dt_;
+    ws_.c1 = -1.0 / dt_;
+    ws_.c2 = 0.0;
+    ws_.d1 = 0.0;
+  } else {
+    ws_.c0 = (1.5 + alpha_) / (dt_ * (1.0 + alpha_));
+    ws_.c1 = -2.0 / dt_;
+    ws_.c2 = (0.5 + alpha_) / (dt_ * (1.0 + alpha_));
+    ws_.d1 = alpha_ / (1.0 + alpha_);
+  }
+  const int nn = model_.n_nodes();
+  for (int j = 0; j < nn; ++j) {
+    // c0 v* + v_h with c0 + c1 + c2 = 0: only deviations from v*, u* enter.
+    ws_.hv[j] = ws_.c1 * ws_.cur.ev[j] + ws_.c2 * ws_.ev_prev[j] + ws_.d1 * ws_.vt[j];
+    ws_.hu[j] = ws_.c1 * ws_.cur.eu[j] + ws_.c2 * ws_.eu_prev[j] + ws_.d1 * ws_.ut[j];
+    ws_.qh[j] = ws_.c1 * ws_.cur.q[j] + ws_.c2 * ws_.q_prev[j] + ws_.d1 * ws_.qt[j];
+    ws_.wh[j] = ws_.c1 * ws_.cur.w[j] + ws_.c2 * ws_.w_prev[j] + ws_.d1 * ws_.wt[j];
+  }
+  const double t_old = ws_.t;
+  ws_.t = t_old + dt_;
+  ws_.load_scale = 1.0;
+  fill_caches(true);
+  for (NodeTerm* term : ode_.terms) term->begin_step(ws_.t, ws_.c0);
+
+  // Warm start: the previous solution, or its quadratic extrapolation when that predicted the
+  // last step better (the single-shooting residual is very sensitive to n(0), m(0)).
+  Eigen::Matrix<double, 6, 1> x_extrap = ws_.x_last;
+  if (ws_.steps_since_rest >= 3) x_extrap = 3.0 * (ws_.x_last - ws_.x_prev) + ws_.x_prev2;
+  Eigen::Matrix<double, 6, 1> x = ws_.use_extrapolation ? x_extrap : ws_.x_last;
+  // A new BDF coefficient changes the Jacobian completely (e.g. static -> dynamic).
+  const bool new_c0 = ws_.c0 != ws_.c0_last_solve;
+  ws_.c0_last_solve = ws_.c0;
+  report_ = solver_->solve(ode_, x, new_c0);
+  if (!report_.converged) {
+    x = ws_.x_last;
+    const int evals = report_.residual_evals;
+    report_ = solver_->solve(ode_, x, true);
+    report_.residual_evals += evals;
+  }
+  if (!report_.converged) {
+    ws_.t = t_old;
+    throw_failure("time step");
+  }
+  commit(false);
+  ws_.use_extrapolation = ws_.steps_since_rest >= 3 &&
+                          (x - x_extrap).lpNorm<Eigen::Infinity>() < (x - ws_.x_last).lpNorm<Eigen::Infinity>();
+  ws_.x_prev2 = ws_.x_prev;
+  ws_.x_prev = ws_.x_last;
+  ws_.x_last = x;
+  ws_.steps_since_rest++;
+  return report_;
+}
+
+const SolveReport& Simulator::solve_static(int continuation_steps) {
+  if (continuation_steps < 1) throw InvalidArgument("continuation_steps must be >= 1");
+  ws_.c0 = ws_.c1 = ws_.c2 = ws_.d1 = 0.0;
+  ws_.c0_last_solve = 0.0;
+  ws_.use_extrapolation = false;
+  fill_caches(false);
+  const double target = ws_.load_scale;
+  const double start = 0.0;
+  Eigen::Matrix<double, 6, 1> x = ws_.x_last;
+  int evals = 0;
+  for (int i = 1; i <= continuation_steps; ++i) {
+    ws_.load_scale = start + (target - start) * i / continuation_steps;
+    if (continuation_steps > 1 && i == 1) x.setZero();
+    report_ = solver_->solve(ode_, x, true);
+    evals += report_.residual_evals;
+    if (!report_.converged) {
+      ws_.load_scale = target;
+      throw_failure("static solve");
+    }
+  }
+  ws_.load_scale = target;
+  report_.residual_evals = evals;
+  commit(true);
+  ws_.x_last = x;
+  ws_.x_prev = x;
+  ws_.x_prev2 = x;
+  ws_.steps_since_rest = 0;
+  return report_;
+}
+
+double Simulator::kinetic_energy() const {
+  // Trapezoidal rule over the nodes: 1/2 rho A q.q + 1/2 w.(rho J) w.
+  const int nn = model_.n_nodes();
+  double e = 0.0;
+  for (int j = 0; j < nn; ++j) {
+    const PointCache& c = ws_.cache[2 * j];
+    const double ej = 0.5 * c.rho_a * ws_.cur.q[j].squaredNorm() +
+                      0.5 * ws_.cur.w[j].dot(c.rho_j.cwiseProduct(ws_.cur.w[j]));
+    e += (j == 0 || j == nn - 1 ? 0.5 : 1.0) * ej;
+  }
+  e *= model_.ds();
+  e += 0.5 * ws_.tip.mass * ws_.cur.q[nn - 1].squaredNorm();
+  return e;
+}
+
+double Simulator::elastic_energy() const {
+  const int nn = model_.n_nodes();
+  double e = 0.0;
+  for (int j = 0; j < nn; ++j) {
+    const SectionProps& s = ws_.sec[2 * j];
+    const Vec3& dv = ws_.cur.ev[j];
+    const Vec3& du = ws_.cur.eu[j];
+    const double ej = 0.5 * dv.dot(s.k_se.cwiseProduct(dv)) + 0.5 * du.dot(s.k_bt.cwiseProduct(du));
+    e += (j == 0 || j == nn - 1 ? 0.5 : 1.0) * ej;
+  }
+  return e * model_.ds();
+}
+
+}  // namespace softarm

@@ -1,0 +1,285 @@
+"""Experiment logs in MCAP: every command and measurement, with timestamps.
+
+Messages are JSON objects (MCAP message encoding "json", schema encoding "jsonschema"), one
+channel per topic (``/board/command``, ``/board/status``, ``/mocap/frame``, ``/loadcell/force``,
+``/loop/cycle``, ``/event/fault`` ...). Times are ``log_time`` in ns since the Unix epoch; values
+inside messages are SI (m, s, Pa, N) with the unit in the field name.
+
+Crash safety: the writer closes the open chunk and hands it to the OS every ``flush_bytes`` or
+every ``flush_interval_s`` (whichever first). A process killed with SIGKILL therefore loses at most
+the last open chunk; read_log() reads a file without summary or footer up to its last complete
+record. HDF5 (only safe in SWMR mode) and Parquet (lost whole while open) are produced after the
+run by convert().
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+LOG_PROFILE = "softarm"
+
+
+def _jsonable(v):
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+class McapLogger:
+    """Append-only MCAP writer that survives being killed.
+
+    Parameters
+    ----------
+    path : output file (parent directories are created).
+    flush_bytes : close the chunk when this many message bytes are buffered.
+    flush_interval_s : close the chunk at least this often (s), so a slow log loses little.
+    fsync : also fsync on every flush (protects against power loss, costs ms on some disks).
+    compression : "none" (default: nothing heavy inside a real-time cycle) or "lz4".
+    on_flush : called with the number of messages that are on disk after each flush.
+    """
+
+    def __init__(self, path: str | os.PathLike, *, flush_bytes: int = 256 * 1024,
+                 flush_interval_s: float = 0.5, fsync: bool = False, compression: str = "none",
+                 metadata: dict[str, str] | None = None,
+                 on_flush: Callable[[int], None] | None = None) -> None:
+        from mcap.writer import CompressionType, Writer
+
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        comp = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4}[compression]
+        # chunk_size huge: we decide when a chunk ends (size or age), not the library.
+        self._w = Writer(self._file, chunk_size=1 << 40, compression=comp)
+        self._w.start(profile=LOG_PROFILE, library="softarm.hardware.log")
+        if metadata:
+            self._w.add_metadata("experiment", {k: str(v) for k, v in metadata.items()})
+        self.flush_bytes = int(flush_bytes)
+        self.flush_interval_s = float(flush_interval_s)
+        self.fsync = bool(fsync)
+        self.on_flush = on_flush
+        self._channels: dict[str, int] = {}
+        self._seq: dict[str, int] = {}
+        self._pending_bytes = 0
+        self._last_flush = time.monotonic()
+        self.messages = 0
+        self.flushed_messages = 0
+        self.flushes = 0
+        self._closed = False
+        self._flush()
+
+    def channel(self, topic: str, schema: dict | None = None) -> int:
+        """Register ``topic`` (JSON messages, optional JSON schema); returns the channel id."""
+        if topic not in self._channels:
+            sid = self._w.register_schema(name=topic.strip("/").replace("/", ".") or "root",
+                                          encoding="jsonschema",
+                                          data=json.dumps(schema or {"type": "object"}).encode())
+            self._channels[topic] = self._w.register_channel(topic=topic,
+                                                             message_encoding="json",
+                                                             schema_id=sid)
+            self._seq[topic] = 0
+        return self._channels[topic]
+
+    def log(self, topic: str, data: dict, t_ns: int | None = None) -> None:
+        """Write one message on ``topic`` (registered on first use) at ``t_ns`` (default now)."""
+        cid = self._channels.get(topic)
+        if cid is None:
+            cid = self.channel(topic)
+        t = time.time_ns() if t_ns is None else int(t_ns)
+        raw = json.dumps(_jsonable(data), separators=(",", ":")).encode()
+        seq = self._seq[topic]
+        self._seq[topic] = seq + 1
+        self._w.add_message(channel_id=cid, log_time=t, publish_time=t, data=raw, sequence=seq)
+        self.messages += 1
+        self._pending_bytes += len(raw) + 31
+        if (self._pending_bytes >= self.flush_bytes
+                or time.monotonic() - self._last_flush >= self.flush_interval_s):
+            self._flush()
+
+    def _flush(self) -> None:
+        self._w.flush()  # ends the open chunk and writes it out
+        if self.fsync:
+            os.fsync(self._file.fileno())
+        self._pending_bytes = 0
+        self._last_flush = time.monotonic()
+        self.flushed_messages = self.messages
+        self.flushes += 1
+        if self.on_flush is not None:
+            self.on_flush(self.flushed_messages)
+
+    def flush(self) -> None:
+        """Put everything logged so far on disk now (e.g. right after a fault)."""
+        self._flush()
+
+    def close(self) -> None:
+        """Finish the file (summary, footer) and close it."""
+        if self._closed:
+            return
+        self._closed = True
+        self._w.finish()
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+
+    def __enter__(self) -> McapLogger:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# ---- reading ---------------------------------------------------------------------------------------
+
+@dataclass
+class LogMessage:
+    """One logged message: topic, log time (ns since epoch), per-topic sequence, decoded data."""
+
+    topic: str
+    log_time_ns: int
+    sequence: int
+    data: dict
+
+
+@dataclass
+class LogData:
+    """Everything recovered from a log."""
+
+    messages: list[LogMessage] = field(default_factory=list)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    complete: bool = False       # the footer was read: the writer finished normally
+    error: str = ""              # why reading stopped early, for a truncated file
+
+    def topic(self, name: str) -> list[LogMessage]:
+        """Messages of one topic, in log order."""
+        return [m for m in self.messages if m.topic == name]
+
+    def topics(self) -> list[str]:
+        """Topic names present, sorted."""
+        return sorted({m.topic for m in self.messages})
+
+
+def read_log(path: str | os.PathLike) -> LogData:
+    """Read an MCAP log, complete or cut short (e.g. the writer was killed).
+
+    Reads sequentially and stops at the first incomplete record; all complete chunks before it
+    are returned. Messages that do not decode as JSON are skipped (counted in ``error``).
+    """
+    from mcap.records import Channel, Footer, Message, Metadata
+    from mcap.stream_reader import StreamReader
+
+    out = LogData()
+    channels: dict[int, str] = {}
+    bad = 0
+    with open(path, "rb") as f:
+        reader = StreamReader(f, skip_magic=False)
+        try:
+            for rec in reader.records:
+                if isinstance(rec, Channel):
+                    channels[rec.id] = rec.topic
+                elif isinstance(rec, Message):
+                    try:
+                        data = json.loads(rec.data)
+                    except ValueError:
+                        bad += 1
+                        continue
+                    out.messages.append(LogMessage(channels.get(rec.channel_id, "?"),
+                                                   rec.log_time, rec.sequence, data))
+                elif isinstance(rec, Metadata):
+                    out.metadata[rec.name] = dict(rec.metadata)
+                elif isinstance(rec, Footer):
+                    out.complete = True
+        except Exception as e:  # noqa: BLE001 - a cut file ends in any kind of decode error
+            out.error = f"{type(e).__name__}: {e}"
+    if bad:
+        out.error = (out.error + f"; {bad} undecodable messages").lstrip("; ")
+    return out
+
+
+# ---- conversion --------------------------------------------------------------------------------------
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _safe_name(topic: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", topic.strip("/")) or "root"
+
+
+def table_of(messages: Iterable[LogMessage]) -> dict[str, list]:
+    """Column-wise view of messages of one topic: log_time_ns, sequence and flattened fields."""
+    rows = [dict(log_time_ns=m.log_time_ns, sequence=m.sequence, **_flatten(m.data))
+            for m in messages]
+    keys: list[str] = []
+    for r in rows:
+        for k in r:
+            if k not in keys:
+                keys.append(k)
+    return {k: [r.get(k) for r in rows] for k in keys}
+
+
+def convert(mcap_path: str | os.PathLike, out: str | os.PathLike, fmt: str = "parquet") -> list[Path]:
+    """Convert a log to Parquet (one file per topic in directory ``out``) or HDF5 (file ``out``,
+    one group per topic, one dataset per field; regular arrays keep their shape (T, ...),
+    irregular values are stored as JSON strings). Returns the files written."""
+    log = read_log(mcap_path)
+    out = Path(out)
+    written: list[Path] = []
+    if fmt == "parquet":
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        out.mkdir(parents=True, exist_ok=True)
+        for topic in log.topics():
+            cols = table_of(log.topic(topic))
+            table = pa.table({k: pa.array(v) for k, v in cols.items()})
+            table = table.replace_schema_metadata({"topic": topic, "source": str(mcap_path)})
+            p = out / f"{_safe_name(topic)}.parquet"
+            pq.write_table(table, p)
+            written.append(p)
+    elif fmt in ("hdf5", "h5"):
+        import h5py
+
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with h5py.File(out, "w") as h:
+            h.attrs["source"] = str(mcap_path)
+            h.attrs["complete"] = log.complete
+            for topic in log.topics():
+                g = h.create_group(_safe_name(topic))
+                g.attrs["topic"] = topic
+                for k, v in table_of(log.topic(topic)).items():
+                    try:
+                        arr = np.asarray(v)
+                        if arr.dtype == object:
+                            raise ValueError("irregular")
+                        if arr.dtype.kind == "U":
+                            arr = arr.astype("S")
+                    except ValueError:
+                        arr = np.asarray([json.dumps(x) for x in v], dtype="S")
+                    g.create_dataset(k, data=arr)
+        written.append(out)
+    else:
+        raise ValueError(f"fmt must be 'parquet' or 'hdf5', got {fmt!r}")
+    return written

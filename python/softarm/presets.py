@@ -1,0 +1,72 @@
+"""The dissertation's arms as ready-made rods, with numbers read from seed_values.json.
+
+Choices the dissertation leaves open are stated in each docstring (see docs/cosserat.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from softarm.reference import section
+from softarm.rod import Rod
+
+WATER_DENSITY = 1000.0  # rho_w [kg/m^3] of (3.22)
+
+
+def horizontal_base() -> np.ndarray:
+    """R(0) that points the rod's local z axis along global +x (a horizontal arm, gravity -z)."""
+    return np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+
+
+def hydrogel_arm(tapered: bool = True, N: int | None = None, **kw) -> Rod:
+    """The hydrogel arm of Table 3.1 (L 45 mm, r_p 3 mm, r_d 0.5 mm, E 0.6 MPa, rho 1300).
+
+    Not in Table 3.1, chosen here: Poisson ratio 0.5 (the incompressibility the Cosserat model
+    assumes, G = E/3) and damping time tau = 2 x the measured tip vibration period of the
+    hydrogel arm (Section 3.2.5, "tau is twice the period"), both overridable by keyword.
+    ``tapered=False`` gives the uniform arm of radius r_p.
+    """
+    t = section("cosserat_tracking_ch3_1")["table_3_1"]
+    period = section("hydrogel_arm_ch3_2")["vibration_test"]["period_s"]
+    args = dict(E=t["E_hydrogel_Pa"], density=t["rho_hydrogel_kg_m3"], poisson=0.5, tau=2 * period)
+    args.update(kw)
+    N = int(N or t["N_nodes"])
+    if tapered:
+        return Rod.tapered(t["L_m"], N, t["r_proximal_m"], t["r_distal_m"], **args)
+    return Rod(length=t["L_m"], N=N, radius=t["r_proximal_m"], **args)
+
+
+def hydrogel_drag_coefficient() -> float:
+    """Square-law drag coefficient C [kg/m^2] of the hydrogel arm in water (Section 3.2.5)."""
+    return float(section("hydrogel_arm_ch3_2")["vibration_test"]["damping_coefficient_kg_m2"])
+
+
+def silicone_table_3_1_literal(tapered: bool = True, N: int | None = None, **kw) -> Rod:
+    """Table 3.1's "silicone" arm taken literally: E 188 GPa, rho 2330 kg/m^3 (Errata E3: these
+    are crystalline silicon's values), dimensions 10x the hydrogel arm."""
+    t = section("cosserat_tracking_ch3_1")["table_3_1"]
+    period = section("hydrogel_arm_ch3_2")["vibration_test"]["period_s"]
+    args = dict(E=t["E_silicone_Pa"], density=t["rho_silicone_kg_m3"], poisson=0.5, tau=2 * period)
+    args.update(kw)
+    N = int(N or t["N_nodes"])
+    L, rp, rd = 10 * t["L_m"], 10 * t["r_proximal_m"], 10 * t["r_distal_m"]
+    if tapered:
+        return Rod.tapered(L, N, rp, rd, **args)
+    return Rod(length=L, N=N, radius=rp, **args)
+
+
+def silicone_segment(segments: int = 1, N: int = 40, tau: float = 0.0, **kw) -> Rod:
+    """The silicone segment of Table 3.4 (r0 5.3 cm, L0 18.5 cm, E 0.28 MPa, G 0.1 MPa,
+    rho 792.8 kg/m^3); ``segments`` stacks identical segments (the arm has 2)."""
+    t = section("silicone_arm_ch3_3")["table_3_4"]
+    args = dict(E=t["E_Pa"], G=t["G_Pa"], density=t["rho_kg_m3"], tau=tau)
+    args.update(kw)
+    return Rod(length=segments * t["L0_m"], N=N, radius=t["r0_m"], **args)
+
+
+def steel_cantilever(N: int = 40, **kw) -> Rod:
+    """The steel benchmark of shared/DESIGN.md 3.1: E 200 GPa, r 1 mm, L 0.5 m, rho 8000 kg/m^3
+    (Poisson 0.3). Used with a 20 g tip mass released under gravity."""
+    args = dict(E=200e9, poisson=0.3, density=8000.0)
+    args.update(kw)
+    return Rod(length=0.5, N=N, radius=1e-3, **args)

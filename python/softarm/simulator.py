@@ -1,0 +1,327 @@
+"""Time-domain simulation of a Cosserat rod: BDF-alpha in time, shooting in arc length.
+
+>>> from softarm import presets
+>>> sim = Simulator(presets.hydrogel_arm(), dt=0.1, gravity=(0, 0, -9.81), fluid_density=1000)
+>>> traj = sim.run(duration=5.0)          # arrays shaped (T, N+1, 3)
+
+Conventions: SI units, global frame for positions, forces and moments (n, m, external loads),
+local (cross-section) frame for the strains v, u and velocities q, w, as in Section 3.1.1.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from softarm._native import ConvergenceError, core
+from softarm.rod import Rod
+
+__all__ = ["Simulator", "Trajectory", "ConvergenceError"]
+
+_FIELDS = ("p", "R", "v", "u", "q", "w", "n", "m")
+
+
+@dataclass
+class Trajectory:
+    """Recorded states. ``t`` has shape (T,); vector fields (T, N+1, 3); ``R`` (T, N+1, 3, 3)."""
+
+    t: np.ndarray
+    fields: dict[str, np.ndarray]
+    kinetic_energy: np.ndarray
+    elastic_energy: np.ndarray
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.fields[name]
+
+    @property
+    def tip_position(self) -> np.ndarray:
+        """Tip position over time [m], shape (T, 3)."""
+        return self.fields["p"][:, -1, :]
+
+
+class Simulator:
+    """A rod model plus its mutable workspace (state, history, loads).
+
+    Parameters
+    ----------
+    rod : Rod
+        The rod description.
+    dt : float
+        Time step [s].
+    alpha : float
+        BDF-alpha parameter in [-0.5, 0]: 0 is the dissertation's BDF2 (3.3), -0.5 the
+        (energy-conserving) trapezoidal rule.
+    gravity : array (3,)
+        Gravitational acceleration g [m/s^2], global frame.
+    fluid_density : float
+        rho_w of the surrounding fluid [kg/m^3] for buoyancy (3.22); 0 in air.
+    drag : float or array (3,) or (3, 3)
+        Square-law drag coefficient matrix C [kg/m^2] of (3.22) (a scalar means C I).
+    tip_mass : float
+        Point mass at the free end [kg].
+    tol : float
+        Shooting tolerance on the scaled tip residual (force / (E I / L^2), moment / (E I / L)).
+    """
+
+    def __init__(self, rod: Rod, dt: float, alpha: float = 0.0, *, gravity=(0.0, 0.0, 0.0),
+                 fluid_density: float = 0.0, drag=0.0, tip_mass: float = 0.0,
+                 tol: float | None = None, max_iterations: int | None = None):
+        if not isinstance(rod, Rod):
+            raise TypeError(f"rod must be a softarm.Rod, got {type(rod).__name__}")
+        for name, val in (("dt", dt), ("alpha", alpha)):
+            if not np.isfinite(val):
+                raise ValueError(f"{name} must be finite, got {val}")
+        if dt <= 0:
+            raise ValueError(f"dt must be a positive time step [s], got {dt}")
+        if not -0.5 <= alpha <= 0.0:
+            raise ValueError(f"alpha (BDF-alpha parameter) must be in [-0.5, 0], got {alpha}")
+        self.rod = rod
+        self.model = rod.model()
+        kw = {}
+        if tol is not None:
+            kw["tol"] = float(tol)
+        if max_iterations is not None:
+            kw["max_iterations"] = int(max_iterations)
+        self._sim = core.Simulator(self.model, float(dt), float(alpha), **kw)
+        self._area0 = rod.area()
+        self.gravity = gravity
+        self.fluid_density = fluid_density
+        self.drag = drag
+        self.tip_mass = tip_mass
+
+    # ----- parameters the caller may change between steps -------------------------------------
+    @property
+    def dt(self) -> float:
+        return self._sim.dt
+
+    @property
+    def alpha(self) -> float:
+        return self._sim.alpha
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self._sim.time
+
+    @property
+    def gravity(self) -> np.ndarray:
+        return np.asarray(self._sim.gravity)
+
+    @gravity.setter
+    def gravity(self, g) -> None:
+        self._sim.gravity = _vec3("gravity", g)
+
+    @property
+    def fluid_density(self) -> float:
+        return self._sim.fluid_density
+
+    @fluid_density.setter
+    def fluid_density(self, rho_w: float) -> None:
+        self._sim.fluid_density = float(rho_w)
+
+    @property
+    def drag(self) -> np.ndarray:
+        return np.asarray(self._sim.drag)
+
+    @drag.setter
+    def drag(self, C) -> None:
+        C = np.asarray(C, dtype=float)
+        if C.ndim == 0:
+            C = C * np.eye(3)
+        elif C.shape == (3,):
+            C = np.diag(C)
+        if C.shape != (3, 3) or not np.all(np.isfinite(C)):
+            raise ValueError(f"drag must be a scalar, (3,) or (3, 3) finite array, got {C.shape}")
+        self._sim.drag = C
+
+    @property
+    def tip_mass(self) -> float:
+        return self._sim.tip_mass
+
+    @tip_mass.setter
+    def tip_mass(self, mass: float) -> None:
+        self._sim.tip_mass = float(mass)
+
+    @property
+    def tip_force(self) -> np.ndarray:
+        """Force applied at the free end [N], global frame."""
+        return np.asarray(self._sim.tip_force)
+
+    @tip_force.setter
+    def tip_force(self, f) -> None:
+        self._sim.tip_force = _vec3("tip_force", f)
+
+    @property
+    def tip_moment(self) -> np.ndarray:
+        """Moment applied at the free end [N m], global frame."""
+        return np.asarray(self._sim.tip_moment)
+
+    @tip_moment.setter
+    def tip_moment(self, m) -> None:
+        self._sim.tip_moment = _vec3("tip_moment", m)
+
+    def set_distributed_load(self, force=None, moment=None) -> None:
+        """Distributed external force [N/m] and moment [N m/m] per node, global frame.
+
+        Each is an array (N+1, 3) or (3,) (the same at every node); None means zero.
+        """
+        self._sim.set_external(self._rows("force", force), self._rows("moment", moment))
+
+    def _rows(self, name: str, value) -> np.ndarray:
+        nn = self.rod.n_nodes
+        if value is None:
+            return np.zeros((nn, 3))
+        a = np.asarray(value, dtype=float)
+        if a.shape == (3,):
+            a = np.tile(a, (nn, 1))
+        if a.shape != (nn, 3):
+            raise ValueError(f"{name} must have shape (3,) or (N+1, 3) = ({nn}, 3), got {a.shape}")
+        return np.ascontiguousarray(a)
+
+    def set_area(self, area) -> None:
+        """Set the current cross-section area per node [m^2], shape (N+1,) or scalar.
+
+        The section keeps its shape: its dimensions scale with sqrt(A / A0) (used by the shear
+        and extension references, (3.27)-(3.28)).
+        """
+        a = np.broadcast_to(np.asarray(area, dtype=float), (self.rod.n_nodes,))
+        if not np.all(np.isfinite(a)) or np.any(a <= 0):
+            raise ValueError("area must be positive and finite [m^2]")
+        self._sim.set_dim_scale(np.sqrt(a / self._area0).tolist())
+
+    # ----- stepping ---------------------------------------------------------------------------
+    def step(self) -> None:
+        """Advance one time step. Raises ConvergenceError (state unchanged) if the solve fails."""
+        self._sim.step()
+
+    def solve_static(self, continuation_steps: int = 1) -> None:
+        """Static equilibrium under the current loads; the rod is then at rest.
+
+        Large loads converge by ``continuation_steps`` equal load increments.
+        """
+        self._sim.solve_static(int(continuation_steps))
+
+    def reset(self) -> None:
+        """Back to the undeformed rod at rest at t = 0."""
+        self._sim.reset(0.0)
+
+    def run(self, duration: float | None = None, *, n_steps: int | None = None,
+            record=("p", "R", "v", "u", "n", "m"), every: int = 1, progress: bool = False,
+            callback=None) -> Trajectory:
+        """Step for ``duration`` seconds (or ``n_steps`` steps) and record states.
+
+        Parameters
+        ----------
+        record : sequence of str
+            Fields to record, from p, R, v, u, q, w, n, m.
+        every : int
+            Record every k-th step (the initial state is always recorded).
+        progress : bool
+            Show a progress bar on stderr.
+        callback : callable(sim) -> None, optional
+            Called after every step (e.g. to change loads).
+        """
+        if (duration is None) == (n_steps is None):
+            raise ValueError("give exactly one of duration [s] or n_steps")
+        if n_steps is None:
+            if not (np.isfinite(duration) and duration >= 0):
+                raise ValueError(f"duration must be >= 0 [s], got {duration}")
+            n_steps = int(round(duration / self.dt))
+        if n_steps < 0 or every < 1:
+            raise ValueError("n_steps must be >= 0 and every >= 1")
+        unknown = set(record) - set(_FIELDS)
+        if unknown:
+            raise ValueError(f"cannot record {sorted(unknown)}; choose from {_FIELDS}")
+        rows: dict[str, list] = {k: [] for k in record}
+        t, ek, ee = [], [], []
+
+        def snap():
+            t.append(self.time)
+            ek.append(self.kinetic_energy)
+            ee.append(self.elastic_energy)
+            for k in record:
+                rows[k].append(getattr(self._sim, k))
+
+        snap()
+        bar = _Progress(n_steps) if progress else None
+        for i in range(1, n_steps + 1):
+            self._sim.step()
+            if callback is not None:
+                callback(self)
+            if i % every == 0:
+                snap()
+            if bar:
+                bar.update(i)
+        if bar:
+            bar.close()
+        return Trajectory(np.array(t), {k: np.array(v) for k, v in rows.items()},
+                          np.array(ek), np.array(ee))
+
+    # ----- state ------------------------------------------------------------------------------
+    p = property(lambda self: self._sim.p, doc="Node positions [m], (N+1, 3), global.")
+    R = property(lambda self: self._sim.R, doc="Node orientations, (N+1, 3, 3).")
+    v = property(lambda self: self._sim.v, doc="Linear strain v = R^T p_s, (N+1, 3), local.")
+    u = property(lambda self: self._sim.u, doc="Curvature u [1/m], (N+1, 3), local.")
+    q = property(lambda self: self._sim.q, doc="Velocity [m/s], (N+1, 3), local.")
+    w = property(lambda self: self._sim.w, doc="Angular velocity [rad/s], (N+1, 3), local.")
+    n = property(lambda self: self._sim.n, doc="Internal force [N], (N+1, 3), global.")
+    m = property(lambda self: self._sim.m, doc="Internal moment [N m], (N+1, 3), global.")
+    v_t = property(lambda self: self._sim.v_t, doc="dv/dt [1/s], (N+1, 3).")
+    u_t = property(lambda self: self._sim.u_t, doc="du/dt [1/(m s)], (N+1, 3).")
+
+    @property
+    def tip_position(self) -> np.ndarray:
+        """p(L) [m], shape (3,)."""
+        return self._sim.p[-1]
+
+    @property
+    def tip_rotation(self) -> np.ndarray:
+        """R(L), shape (3, 3)."""
+        return self._sim.R[-1]
+
+    @property
+    def kinetic_energy(self) -> float:
+        """Kinetic energy [J] (rod and tip mass)."""
+        return self._sim.kinetic_energy
+
+    @property
+    def elastic_energy(self) -> float:
+        """Elastic energy [J] of shear, extension, bending and torsion."""
+        return self._sim.elastic_energy
+
+    @property
+    def last_report(self) -> dict:
+        """Solver report of the last step: converged, iterations, residual_evals, residual."""
+        return self._sim.last_report
+
+    @property
+    def core(self):
+        """The underlying C++ simulator (for benchmarks and advanced use)."""
+        return self._sim
+
+
+def _vec3(name: str, value) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be a finite 3-vector, got {value!r}")
+    return a
+
+
+class _Progress:
+    """A minimal progress bar on stderr (no dependency, quiet when not a terminal-like run)."""
+
+    def __init__(self, total: int, width: int = 40):
+        self.total, self.width, self.last = max(total, 1), width, -1
+
+    def update(self, i: int) -> None:
+        pct = int(100 * i / self.total)
+        if pct != self.last:
+            self.last = pct
+            filled = self.width * i // self.total
+            sys.stderr.write(f"\r[{'#' * filled}{'.' * (self.width - filled)}] {pct:3d}%")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        sys.stderr.write("\n")

@@ -1,0 +1,230 @@
+"""Known-answer cases for the Cosserat solver (shared/DESIGN.md section 7).
+
+Each case builds a rod, solves it, and returns rows ``{case, expected, computed, rel_error,
+tolerance, pass}``. The expected values are closed-form solutions or published tables that we did
+not compute: the inextensible elastica under a tip load (Bisshopp and Drucker's table), the
+circular arc under a tip moment, Saint-Venant torsion, Hooke tension, Euler-Bernoulli cantilever
+frequencies, energy behaviour of the time integrators, and the order of RK4 in arc length.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from softarm.rod import Rod
+from softarm.simulator import Simulator
+
+# Tip deflection / L of the inextensible elastica under a perpendicular dead tip load,
+# alpha = P L^2 / (E I) (shared/DESIGN.md section 7).
+ELASTICA_DEFLECTION = {1.0: 0.30172, 2.0: 0.49346, 3.0: 0.60325, 5.0: 0.71379, 10.0: 0.81061}
+ELASTICA_SHORTENING = {1.0: 0.05643, 10.0: 0.55500}
+ELASTICA_TIP_ANGLE_DEG = {1.0: 26.43, 10.0: 81.95}
+BETA_L = (1.8751, 4.6941, 7.8548, 10.9955)  # cantilever eigenvalues beta_n L
+
+
+@dataclass
+class Row:
+    case: str
+    expected: float
+    computed: float
+    tolerance: float  # allowed relative error
+
+    def record(self) -> dict:
+        rel = abs(self.computed - self.expected) / abs(self.expected)
+        return {"case": self.case, "expected": self.expected, "computed": self.computed,
+                "rel_error": rel, "tolerance": self.tolerance, "pass": bool(rel <= self.tolerance)}
+
+
+def slender_rod(N: int = 40, L: float = 1.0, r: float = 0.005, E: float = 1e7) -> Rod:
+    """A slender circular rod (r/L = 0.005), Poisson 0.5."""
+    return Rod(length=L, N=N, radius=r, E=E, density=1000.0)
+
+
+def _static(rod: Rod, steps: int = 1, **loads) -> Simulator:
+    sim = Simulator(rod, dt=1e-3)
+    for k, v in loads.items():
+        setattr(sim, k, v)
+    sim.solve_static(steps)
+    return sim
+
+
+def _EI(rod: Rod) -> float:
+    r = float(np.asarray(rod.radius).ravel()[0])
+    return rod.E * np.pi * r**4 / 4
+
+
+def elastica_cases(N: int = 40) -> list[Row]:
+    """Large-deflection cantilever under a tip load: deflection, shortening, tip angle."""
+    rod = slender_rod(N)
+    EI, L = _EI(rod), rod.length
+    rows = []
+    for alpha, expected in ELASTICA_DEFLECTION.items():
+        P = alpha * EI / L**2
+        sim = _static(rod, steps=max(2, int(2 * alpha)), tip_force=(P, 0.0, 0.0))
+        tip = sim.tip_position
+        rows.append(Row(f"elastica alpha={alpha:g} tip deflection/L", expected, tip[0] / L, 5e-3))
+        if alpha in ELASTICA_SHORTENING:
+            rows.append(Row(f"elastica alpha={alpha:g} axial shortening/L",
+                            ELASTICA_SHORTENING[alpha], 1 - tip[2] / L, 5e-3))
+            t = sim.tip_rotation[:, 2]
+            rows.append(Row(f"elastica alpha={alpha:g} tip angle [deg]",
+                            ELASTICA_TIP_ANGLE_DEG[alpha], np.degrees(np.arctan2(t[0], t[2])), 5e-3))
+    return rows
+
+
+def tip_moment_case(N: int = 40, turns: float = 0.25) -> list[Row]:
+    """Pure tip moment: a circular arc of curvature M / (E I)."""
+    rod = slender_rod(N)
+    EI, L = _EI(rod), rod.length
+    M = turns * 2 * np.pi * EI / L
+    sim = _static(rod, steps=4, tip_moment=(0.0, M, 0.0))
+    k = M / EI
+    tip = sim.tip_position
+    return [Row(f"tip moment ({turns:g} circle) tip x", (1 - np.cos(k * L)) / k, tip[0], 1e-3),
+            Row(f"tip moment ({turns:g} circle) tip z", np.sin(k * L) / k, tip[2], 1e-3)]
+
+
+def torsion_tension_cases(N: int = 40) -> list[Row]:
+    """Torsion phi = T L / (G J) and tension dL = F L / (E A)."""
+    rod = slender_rod(N)
+    r, L = 0.005, rod.length
+    G, A, J = rod.shear_modulus, np.pi * r**2, np.pi * r**4 / 2
+    T = 0.5 * G * J / L  # 0.5 rad of twist
+    sim = _static(rod, tip_moment=(0.0, 0.0, T))
+    R = sim.tip_rotation
+    phi = np.arctan2(R[1, 0], R[0, 0])
+    F = 1e-3 * rod.E * A  # 0.1 % strain
+    sim2 = _static(rod, tip_force=(0.0, 0.0, F))
+    return [Row("torsion tip angle [rad]", T * L / (G * J), phi, 1e-3),
+            Row("tension elongation [m]", F * L / (rod.E * A), sim2.tip_position[2] - L, 1e-3)]
+
+
+def shear_deflection_case(N: int = 40) -> list[Row]:
+    """Small tip load on a stubby rod: Timoshenko deflection P L^3/(3EI) + P L/(kappa G A)."""
+    r, L = 0.05, 0.5
+    rod = Rod(length=L, N=N, radius=r, E=1e7, density=1000.0)
+    EI, GA = _EI(rod), rod.shear_modulus * np.pi * r**2
+    P = 1e-4 * 3 * EI / L**3
+    sim = _static(rod, tip_force=(P, 0.0, 0.0))
+    kappa = 4.0 / 3.0  # alpha_c of (3.9): K_se = alpha_c G A, so the shear term is P L / (alpha_c G A)
+    expected = P * L**3 / (3 * EI) + P * L / (kappa * GA)
+    return [Row("small tip load with shear, tip deflection [m]", expected, sim.tip_position[0], 5e-3)]
+
+
+def _fit_frequencies(t: np.ndarray, y: np.ndarray, guesses: list[float]) -> list[float]:
+    """Least-squares fit of sum_k a_k cos(w_k t) + b_k sin(w_k t) + c; returns f_k [Hz]."""
+    def model(x):
+        out = np.full_like(t, x[-1])
+        for k in range(len(guesses)):
+            w, a, b = x[3 * k: 3 * k + 3]
+            out += a * np.cos(w * t) + b * np.sin(w * t)
+        return out
+    x0 = []
+    for f in guesses:
+        x0 += [2 * np.pi * f, 0.0, 0.0]
+    x0.append(float(np.mean(y)))
+    # Linear amplitudes first for the guessed frequencies, then the full nonlinear fit.
+    cols = [np.ones_like(t)]
+    for f in guesses:
+        cols += [np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)]
+    coef = np.linalg.lstsq(np.stack(cols, 1), y, rcond=None)[0]
+    for k in range(len(guesses)):
+        x0[3 * k + 1], x0[3 * k + 2] = coef[1 + 2 * k], coef[2 + 2 * k]
+    x0[-1] = coef[0]
+    sol = least_squares(lambda x: model(x) - y, np.array(x0), x_scale="jac")
+    return [sol.x[3 * k] / (2 * np.pi) for k in range(len(guesses))]
+
+
+def _spectral_peaks(t: np.ndarray, y: np.ndarray, n: int) -> list[float]:
+    dt = t[1] - t[0]
+    yw = (y - y.mean()) * np.hanning(len(y))
+    spec = np.abs(np.fft.rfft(yw, 16 * len(y)))
+    freqs = np.fft.rfftfreq(16 * len(y), dt)
+    peaks = [i for i in range(1, len(spec) - 1) if spec[i] > spec[i - 1] and spec[i] >= spec[i + 1]]
+    peaks.sort(key=lambda i: -spec[i])
+    return sorted(freqs[i] for i in peaks[:n])
+
+
+def cantilever_frequency_cases(N: int = 40, dt: float = 5e-4, duration: float = 1.2) -> list[Row]:
+    """First two bending frequencies of the steel cantilever against Euler-Bernoulli.
+
+    The rod is deflected statically by a tip force and an opposite load on its outer half (so
+    both modes are present), released, and the tip motion is fitted by two sinusoids.
+    """
+    r, L, E, rho = 1e-3, 0.5, 200e9, 8000.0
+    rod = Rod(length=L, N=N, radius=r, E=E, poisson=0.3, density=rho)
+    sim = Simulator(rod, dt=dt, alpha=-0.5)
+    EI, rhoA = E * np.pi * r**4 / 4, rho * np.pi * r**2
+    P = 0.02 * 3 * EI / L**2  # tip deflection about 2% of L: linear regime
+    sim.tip_force = (P, 0.0, 0.0)
+    outer = np.zeros((N + 1, 3))
+    outer[N // 2:, 0] = -1.6 * P / L
+    sim.set_distributed_load(force=outer)
+    sim.solve_static()
+    sim.tip_force = (0.0, 0.0, 0.0)
+    sim.set_distributed_load()
+    traj = sim.run(duration=duration, record=("p",))
+    t, x = traj.t, traj.tip_position[:, 0]
+    f_eb = [(b**2) / (2 * np.pi * L**2) * np.sqrt(EI / rhoA) for b in BETA_L[:2]]
+    guesses = _spectral_peaks(t, x, 2)
+    f = _fit_frequencies(t, x, guesses)
+    return [Row("cantilever bending mode 1 [Hz]", f_eb[0], f[0], 5e-3),
+            Row("cantilever bending mode 2 [Hz]", f_eb[1], f[1], 5e-3)]
+
+
+def energy_history(alpha: float, tau: float, n_steps: int = 400, dt: float = 2e-3,
+                   N: int = 40) -> np.ndarray:
+    """Total (kinetic + elastic) energy [J] of a released, statically bent steel rod, (T,)."""
+    rod = Rod(length=0.5, N=N, radius=1e-3, E=200e9, poisson=0.3, density=8000.0, tau=tau)
+    sim = Simulator(rod, dt=dt, alpha=alpha)
+    EI = 200e9 * np.pi * 1e-12 / 4
+    sim.tip_force = (0.5 * EI / 0.25, 0.0, 0.0)  # alpha = 0.5: geometrically nonlinear
+    sim.solve_static(2)
+    sim.tip_force = (0.0, 0.0, 0.0)
+    traj = sim.run(n_steps=n_steps, record=())
+    return traj.kinetic_energy + traj.elastic_energy
+
+
+def energy_cases() -> list[Row]:
+    """Trapezoidal rule (alpha = -0.5, undamped) conserves energy; BDF2 with damping decays."""
+    e_trap = energy_history(-0.5, 0.0)
+    drift = float(np.max(np.abs(e_trap - e_trap[0])) / e_trap[0])
+    e_bdf = energy_history(0.0, 2e-3)
+    rises = float(np.max(np.diff(e_bdf)) / e_bdf[0])
+    return [Row("energy, alpha=-0.5 undamped: max |E(t)/E(0)|", 1.0, 1.0 + drift, 1e-3),
+            Row("energy, BDF2 damped: largest rise between steps / E(0) (<= 0)", 1.0,
+                1.0 + max(rises, 0.0), 1e-12),
+            Row("energy, BDF2 damped: E(end)/E(0) < 1", 1.0,
+                min(1.0, float(e_bdf[-1] / e_bdf[0]) + 1.0), 1.0)]
+
+
+def convergence_order(Ns=(5, 10, 20, 40)) -> tuple[float, list[float]]:
+    """Observed order of the static error in N (tip moment, half circle); (order, errors)."""
+    errs = []
+    for N in Ns:
+        rod = slender_rod(N)
+        EI, L = _EI(rod), rod.length
+        M = 0.5 * 2 * np.pi * EI / L
+        sim = _static(rod, steps=6, tip_moment=(0.0, M, 0.0))
+        k = M / EI
+        exact = np.array([(1 - np.cos(k * L)) / k, 0.0, np.sin(k * L) / k])
+        errs.append(float(np.linalg.norm(sim.tip_position - exact)))
+    slopes = np.diff(np.log(errs)) / np.diff(np.log(1.0 / np.asarray(Ns, float)))
+    return float(slopes[-1]), errs
+
+
+def convergence_cases() -> list[Row]:
+    order, _ = convergence_order()
+    return [Row("RK4 static error order in N (tip moment)", 4.0, order, 0.1)]
+
+
+def all_cases(quick: bool = False) -> list[dict]:
+    """Run every case; ``quick`` skips the frequency run (the slowest)."""
+    rows = (elastica_cases() + tip_moment_case() + torsion_tension_cases() + shear_deflection_case()
+            + energy_cases() + convergence_cases())
+    if not quick:
+        rows += cantilever_frequency_cases()
+    return [r.record() for r in rows]
