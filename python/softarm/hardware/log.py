@@ -22,8 +22,12 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 LOG_PROFILE = "softarm"
 
@@ -137,7 +141,7 @@ class McapLogger:
         os.fsync(self._file.fileno())
         self._file.close()
 
-    def __enter__(self) -> McapLogger:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -283,3 +287,95 @@ def convert(mcap_path: str | os.PathLike, out: str | os.PathLike, fmt: str = "pa
     else:
         raise ValueError(f"fmt must be 'parquet' or 'hdf5', got {fmt!r}")
     return written
+
+
+# ---- mocap frames in the log -------------------------------------------------------------------------
+
+def frame_to_message(frame) -> dict:
+    """A MocapFrame as a log message: parallel arrays ids (n,), position_m (n, 3),
+    orientation_wxyz (n, 4), mean_error_m (n,), tracking_valid (n,)."""
+    b = frame.rigid_bodies
+    return {"frame_number": frame.frame_number, "timestamp_s": frame.timestamp_s,
+            "params": frame.params,
+            "ids": [r.id for r in b], "position_m": [list(r.position) for r in b],
+            "orientation_wxyz": [list(r.orientation) for r in b],
+            "mean_error_m": [r.mean_error for r in b],
+            "tracking_valid": [r.tracking_valid for r in b]}
+
+
+def message_to_frame(d: dict):
+    """Inverse of frame_to_message."""
+    from .natnet import MocapFrame, RigidBody
+
+    bodies = tuple(RigidBody(int(i), tuple(p), tuple(q), float(e), bool(v))
+                   for i, p, q, e, v in zip(d["ids"], d["position_m"], d["orientation_wxyz"],
+                                            d["mean_error_m"], d["tracking_valid"], strict=True))
+    return MocapFrame(int(d["frame_number"]), bodies, timestamp_s=float(d["timestamp_s"]),
+                      params=int(d.get("params", 0)))
+
+
+# ---- replay --------------------------------------------------------------------------------------------
+
+@dataclass
+class ReplayResult:
+    """Outcome of replay(): what was fed back through the simulated devices and what came out."""
+
+    frames_logged: int
+    frames_received: int
+    frames_identical: bool
+    commands_logged: int
+    commands_acknowledged: int
+    final_pwm_counts: list[int]
+    final_setpoint_counts: list[int]
+    received: list = field(default_factory=list, repr=False)
+
+
+def replay(path: str | os.PathLike, *, mocap_rate_hz: float | None = None,
+           timeout_s: float = 30.0) -> ReplayResult:
+    """Feed a log back through the simulated devices, through the real drivers.
+
+    The logged motion-capture frames are streamed by a simulated Motive server (at the logged
+    rate, or ``mocap_rate_hz``) and received by a NatNetClient; the logged board commands are
+    sent by a PwmBoard driver to a simulated board on a pseudo-terminal, in order. The result
+    says whether the frames came back identical and what state the board ended in.
+    """
+    from .board_sim import SimBoard
+    from .motive_sim import MotiveSimServer
+    from .natnet import NatNetClient
+    from .pwm_board import PwmBoard
+
+    log = read_log(path)
+    frames = [message_to_frame(m.data) for m in log.topic("/mocap/frame")]
+    commands = [m.data for m in log.topic("/board/command")]
+    rate = mocap_rate_hz
+    if rate is None:
+        ts = [f.timestamp_s for f in frames]
+        rate = (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 1 and ts[-1] > ts[0] else 240.0
+    n_p = len(commands[0]["pressure_counts"]) if commands else 8
+    received = []
+    acked = 0
+    deadline = time.monotonic() + timeout_s
+    with SimBoard(n_pressure=n_p, watchdog_ms=2000) as sim:
+        if frames:
+            with MotiveSimServer(frames, rate_hz=rate, n_frames=len(frames)) as srv:
+                client = NatNetClient(command_port=srv.command_port)
+                client.connect()
+                try:
+                    while len(received) < len(frames) and time.monotonic() < deadline:
+                        f = client.get_frame(0.5)
+                        if f is None and srv.done.is_set():
+                            break
+                        if f is not None:
+                            received.append(f)
+                finally:
+                    client.close()
+        with PwmBoard(sim.port) as board:
+            for c in commands:
+                st = board.set_outputs(c["pwm_duty"], c["pressure_counts"])
+                acked += st.result == 0
+        snap = sim.snapshot()
+    identical = len(received) == len(frames) and all(
+        a.frame_number == b.frame_number and a.rigid_bodies == b.rigid_bodies
+        for a, b in zip(received, frames, strict=False))
+    return ReplayResult(len(frames), len(received), identical, len(commands), acked,
+                        snap["pwm"], snap["setpoints"], received)
