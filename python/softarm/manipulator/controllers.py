@@ -16,7 +16,7 @@ from softarm.synthesis import output_feedback as sof
 
 #: Weights of our servo design (LQR on output, integral/resonant states, input; decay rate).
 SERVO_WEIGHTS = {"Q_y": 1e2, "Q_int": 1e4, "R_u": 1e-6, "decay_rate": 0.1, "V_y": 1e-2,
-                 "W_x": 1.0, "W_exo": 1e-2}
+                 "W_x": 1e-4, "W_exo": 1.0}
 
 
 def printed_hinf() -> obs.LTIController:
