@@ -261,9 +261,11 @@ def _fig_simulation(out: Path, ident: dict, runs: dict) -> Path:
 
     fig, ax = plt.subplots(3, 2, figsize=(11, 11))
     t = np.arange(len(ident["u"])) * ident["dt"]
-    ax[0, 0].step(t, ident["u"][:, 0] + 2048, lw=0.6, label="V1")
-    ax[0, 0].step(t, ident["u"][:, 1] + 2048, lw=0.6, label="V2")
-    ax[0, 0].set(title="(a) 12-bit PWM excitation (validation record)", xlabel="t (s)",
+    first = t < 2.0
+    ax[0, 0].step(t[first], ident["u"][first, 0] + 2048, lw=0.8, label="V1")
+    ax[0, 0].step(t[first], ident["u"][first, 1] + 2048 + 30, lw=0.8, label="V2 (+30 offset)")
+    ax[0, 0].set(title="(a) 12-bit PWM excitation, first 2 s of the validation record",
+                 xlabel="t (s)",
                  ylabel="PWM counts")
     ax[0, 0].legend(fontsize=7)
     ax[0, 1].plot(t, ident["y"][:, 1], lw=0.5, color="0.6", label="rho measured (20 dB)")

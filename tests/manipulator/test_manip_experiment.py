@@ -1,0 +1,39 @@
+"""`softarm reproduce manipulator`: figures, flat JSON records, published values side by side."""
+
+from __future__ import annotations
+
+import json
+import re
+
+from softarm.experiments import manipulator as exp
+from softarm.reference import section
+
+
+def test_reproduce_writes_figures_and_flat_records(tmp_path, capsys):
+    assert exp.main(["--out", str(tmp_path), "--json"]) == 0
+    records = json.loads(capsys.readouterr().out)
+    for name in ("fig_2_7_workspace.png", "fig_2_9_simulation.png", "fig_2_11_payload.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+    assert json.loads((tmp_path / "results.json").read_text()) == records
+    for r in records:
+        for k, v in r.items():
+            assert re.fullmatch(r"[a-z][a-z0-9_]*", k), k
+            assert not isinstance(v, (dict, list)), k
+    ref = section("manipulator_2dof_ch2_2")
+    t22 = [r for r in records if r["table"] == "2.2"]
+    printed = {(r["controller"], r["noise_and_disturbance"]) for r in t22}
+    assert {("hinf_printed", False), ("hinf_printed", True), ("observer_printed", False),
+            ("observer_printed", True)} <= printed
+    for r in t22:
+        assert {"xy_nmae_percent", "published_xy_nmae_percent", "x_mae_mm",
+                "published_x_mae_mm"} <= set(r)
+    best = {nd: min(r["xy_nmae_percent"] for r in t22 if r["noise_and_disturbance"] == nd)
+            for nd in (False, True)}
+    pub = {r["noise_disturbance"]: r["xy_NMAE_percent"] for r in ref["table_2_2_simulation_mm"]
+           if r["controller"] == "Hinf"}
+    assert best[False] < pub[False] and best[True] < pub[True]
+    t24 = [r for r in records if r["table"] == "2.4" and r["controller"] == "servo_ours"]
+    assert len(t24) == len(ref["table_2_4_payload"])
+    assert all("published_dx_mm" in r and r["dx_mm"] > 0 for r in t24)
+    lmi = next(r for r in records if r["table"] == "hinf_lmi")
+    assert lmi["certified_below_lmi_bound"]
