@@ -1,0 +1,122 @@
+"""``softarm sim-devices`` and ``softarm record`` (routed here by softarm/cli.py)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+
+
+def sim_devices_main(argv: list[str]) -> int:
+    """Start simulated devices and print their endpoints as one JSON line; run until
+    SIGINT/SIGTERM or ``--duration`` seconds. Returns the exit code."""
+    ap = argparse.ArgumentParser(prog="softarm sim-devices",
+                                 description="Start the simulated lab devices on this host.")
+    ap.add_argument("--no-board", action="store_true", help="no simulated PWM/regulator board")
+    ap.add_argument("--n-pressure", type=int, default=8, help="regulator channels (default 8)")
+    ap.add_argument("--watchdog-ms", type=int, default=150, help="board watchdog (ms)")
+    ap.add_argument("--no-mocap", action="store_true", help="no simulated Motive server")
+    ap.add_argument("--mocap-rate", type=float, default=240.0, help="frames per second")
+    ap.add_argument("--natnet-version", default="4.1", help="3.0, 3.1, 4.0 or 4.1")
+    ap.add_argument("--bodies", type=int, default=2, help="rigid bodies (segment tips)")
+    ap.add_argument("--interface", default="127.0.0.1", help="IP to serve on (default loopback)")
+    ap.add_argument("--command-port", type=int, default=1510, help="NatNet command port "
+                    "(0 = any free port)")
+    ap.add_argument("--multicast", action="store_true", help="stream frames by multicast")
+    ap.add_argument("--multicast-group", default="239.255.42.99")
+    ap.add_argument("--data-port", type=int, default=1511)
+    ap.add_argument("--camera", action="store_true", help="also serve a simulated MJPEG camera")
+    ap.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    args = ap.parse_args(argv)
+
+    from contextlib import ExitStack
+
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    info: dict = {}
+    with ExitStack() as stack:
+        if not args.no_board:
+            from .board_sim import SimBoard
+
+            b = stack.enter_context(SimBoard(n_pressure=args.n_pressure,
+                                             watchdog_ms=args.watchdog_ms))
+            info["board_port"] = b.port
+        if not args.no_mocap:
+            from .motive_sim import MotiveSimServer, default_descriptions, pcc_arm_source
+
+            major, minor = (int(x) for x in args.natnet_version.split(".")[:2])
+            try:
+                srv = MotiveSimServer(pcc_arm_source(n_segments=args.bodies),
+                                      models=default_descriptions(args.bodies),
+                                      rate_hz=args.mocap_rate, version=(major, minor),
+                                      interface=args.interface, command_port=args.command_port,
+                                      multicast=args.multicast,
+                                      multicast_group=args.multicast_group,
+                                      data_port=args.data_port)
+                stack.enter_context(srv)
+            except OSError as e:
+                print(f"softarm sim-devices: cannot serve NatNet on {args.interface}:"
+                      f"{args.command_port}: {e} (use --command-port 0 for any free port)",
+                      file=sys.stderr)
+                return 2
+            info.update(natnet_server=args.interface, natnet_command_port=srv.command_port,
+                        natnet_version=f"{major}.{minor}", multicast=args.multicast)
+        if args.camera:
+            from .camera import Calibration, SimCamera, render_marker
+
+            cal = Calibration(1e-4, 1e-4, (320.0, 240.0))
+            cam = stack.enter_context(SimCamera(
+                lambda k, t: render_marker((0.005 * (k % 100) / 100, 0.0), cal), fps=30.0))
+            info["camera_url"] = cam.url
+        print(json.dumps(info), flush=True)
+        stop.wait(args.duration)
+    return 0
+
+
+def record_main(argv: list[str]) -> int:
+    """Record an experiment from a scenario file; prints the loop summary as JSON.
+
+    Exit codes: 0 finished, 3 stopped by a fault (rig put in its safe state), 2 set-up error.
+    """
+    ap = argparse.ArgumentParser(prog="softarm record",
+                                 description="Run a scenario and log it to MCAP.")
+    ap.add_argument("scenario", help="scenario file (.toml or .json)")
+    ap.add_argument("--out", default=None, help="MCAP file (default: the scenario's log)")
+    ap.add_argument("--duration", type=float, default=None, help="override duration_s")
+    ap.add_argument("--flush-interval", type=float, default=0.5,
+                    help="close an MCAP chunk at least this often (s)")
+    ap.add_argument("--progress", action="store_true",
+                    help="print {\"flushed_messages\": N} after each chunk reaches the disk")
+    ap.add_argument("--convert", choices=["parquet", "hdf5"], default=None,
+                    help="also convert the log after the run")
+    args = ap.parse_args(argv)
+
+    from .board_protocol import ProtocolError
+    from .natnet import NatNetError
+    from .pwm_board import BoardNotFoundError, BoardNotReadyError
+    from .scenario import load_scenario, run_scenario
+
+    def progress(n: int) -> None:
+        print(json.dumps({"flushed_messages": n}), flush=True)
+
+    try:
+        scn = load_scenario(args.scenario)
+        res = run_scenario(scn, out=args.out, duration_s=args.duration,
+                           on_flush=progress if args.progress else None,
+                           flush_interval_s=args.flush_interval)
+    except (FileNotFoundError, BoardNotFoundError, BoardNotReadyError, ProtocolError,
+            NatNetError, ValueError, RuntimeError) as e:
+        print(f"softarm record: {e}", file=sys.stderr)
+        return 2
+    out = dict(res.summary, log=res.log_path, messages=res.messages,
+               fault_message=res.fault_message, safe_state_ok=res.safe_state_ok)
+    if args.convert:
+        from .log import convert
+
+        target = res.log_path.rsplit(".", 1)[0] + (".h5" if args.convert == "hdf5" else "")
+        out["converted"] = [str(p) for p in convert(res.log_path, target, args.convert)]
+    print(json.dumps(out), flush=True)
+    return 3 if res.fault else 0

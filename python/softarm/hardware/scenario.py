@@ -1,0 +1,332 @@
+"""Scenario files: what an experiment runs, on which devices, with which limits.
+
+A scenario is TOML (Python >= 3.11) or JSON. Example: examples/scenarios/heater_pressure_step.toml.
+
+    name = "..."                 rate_hz = 500        duration_s = 5.0      log = "out/run.mcap"
+    [devices]  board = "sim" | "/dev/ttyACM0"    mocap = "sim" | "192.168.1.10:1510"
+               multicast = false  local_interface = "127.0.0.1"  loadcell = "sim" | "phidget" | "none"
+               bodies = [1, 2]    n_segments = 2
+    [safety]   max_lost_frames = 10  max_mocap_silence_s = 0.1  max_duty = 0.9
+               max_pressure_pa = 150000  serial_timeout_s = 0.05  watchdog_ms = 150
+    [loop]     realtime_priority = 80  cpu = 1  spin_s = 0.0003
+    [[heater]] channels = [0, 1]  kind = "step"  value = 0.4  start_s = 0.5  stop_s = 3.0
+    [[pressure]] chambers = [0, 1, 2, 3]  kind = "ramp"  value = 60000  start_s = 0  stop_s = 2
+    [sim]      mocap_rate_hz = 240  lost_tracking = {"2" = [100, 140]}  board_mute_at_s = 1.5
+               bad_command_at_s = 2.0   (fault injection for testing the safe state)
+
+Profile kinds: constant (value), step (value inside [start_s, stop_s), else 0), ramp (0 -> value
+over [start_s, stop_s], then held), sine (offset + amplitude sin(2 pi freq_hz (t - start_s))).
+Heater values are duty fractions; pressure values are pascals.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .board_protocol import N_PWM
+from .faults import CommandOutOfRange
+
+
+@dataclass
+class Profile:
+    """A command profile for some channels: value(t) with t in s."""
+
+    channels: list[int]
+    kind: str = "constant"
+    value: float = 0.0
+    start_s: float = 0.0
+    stop_s: float = math.inf
+    amplitude: float = 0.0
+    offset: float = 0.0
+    freq_hz: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("constant", "step", "ramp", "sine"):
+            raise ValueError(f"profile kind must be constant, step, ramp or sine, got "
+                             f"{self.kind!r}")
+
+    def __call__(self, t: float) -> float:
+        if self.kind == "constant":
+            return self.value
+        if self.kind == "step":
+            return self.value if self.start_s <= t < self.stop_s else 0.0
+        if self.kind == "ramp":
+            if t <= self.start_s:
+                return 0.0
+            span = self.stop_s - self.start_s
+            return self.value * min(1.0, (t - self.start_s) / span) if span > 0 else self.value
+        return self.offset + self.amplitude * math.sin(2 * math.pi * self.freq_hz
+                                                       * (t - self.start_s))
+
+
+@dataclass
+class Scenario:
+    """Parsed scenario (see module docstring for the file format)."""
+
+    name: str = "experiment"
+    rate_hz: float = 500.0
+    duration_s: float = 5.0
+    log: str = "out/experiment.mcap"
+    board: str = "sim"
+    mocap: str = "sim"
+    multicast: bool = False
+    local_interface: str = "127.0.0.1"
+    loadcell: str = "sim"
+    bodies: list[int] = field(default_factory=lambda: [1, 2])
+    n_segments: int = 2
+    max_lost_frames: int = 10
+    max_mocap_silence_s: float = 0.1
+    max_duty: float = 0.9
+    max_pressure_pa: float = 150e3
+    full_scale_pa: float = 200e3
+    serial_timeout_s: float = 0.05
+    watchdog_ms: int = 150
+    realtime_priority: int | None = None
+    cpu: int | None = None
+    spin_s: float | None = None
+    heater: list[Profile] = field(default_factory=list)
+    pressure: list[Profile] = field(default_factory=list)
+    sim_mocap_rate_hz: float = 240.0
+    sim_lost_tracking: dict[int, tuple[int, int]] = field(default_factory=dict)
+    sim_board_mute_at_s: float | None = None
+    sim_bad_command_at_s: float | None = None
+    source_text: str = ""
+
+    @property
+    def n_chambers(self) -> int:
+        """Regulator channels: 4 chambers per segment."""
+        return 4 * self.n_segments
+
+
+def _get(d: dict, key: str, default, kind: Callable):
+    v = d.get(key, default)
+    return v if v is None else kind(v)
+
+
+def parse_scenario(data: dict, source_text: str = "") -> Scenario:
+    """Build a Scenario from a dict (parsed TOML / JSON); unknown keys raise ValueError."""
+    known_top = {"name", "rate_hz", "duration_s", "log", "devices", "safety", "loop", "heater",
+                 "pressure", "sim"}
+    extra = set(data) - known_top
+    if extra:
+        raise ValueError(f"unknown scenario keys: {sorted(extra)}")
+    dev, saf, lp, sim = (data.get(k, {}) for k in ("devices", "safety", "loop", "sim"))
+    s = Scenario(
+        name=str(data.get("name", "experiment")),
+        rate_hz=float(data.get("rate_hz", 500.0)),
+        duration_s=float(data.get("duration_s", 5.0)),
+        log=str(data.get("log", "out/experiment.mcap")),
+        board=str(dev.get("board", "sim")), mocap=str(dev.get("mocap", "sim")),
+        multicast=bool(dev.get("multicast", False)),
+        local_interface=str(dev.get("local_interface", "127.0.0.1")),
+        loadcell=str(dev.get("loadcell", "sim")),
+        bodies=[int(b) for b in dev.get("bodies", [1, 2])],
+        n_segments=int(dev.get("n_segments", 2)),
+        max_lost_frames=int(saf.get("max_lost_frames", 10)),
+        max_mocap_silence_s=float(saf.get("max_mocap_silence_s", 0.1)),
+        max_duty=float(saf.get("max_duty", 0.9)),
+        max_pressure_pa=float(saf.get("max_pressure_pa", 150e3)),
+        full_scale_pa=float(saf.get("full_scale_pa", 200e3)),
+        serial_timeout_s=float(saf.get("serial_timeout_s", 0.05)),
+        watchdog_ms=int(saf.get("watchdog_ms", 150)),
+        realtime_priority=_get(lp, "realtime_priority", None, int),
+        cpu=_get(lp, "cpu", None, int), spin_s=_get(lp, "spin_s", None, float),
+        heater=[Profile(**p) for p in data.get("heater", [])],
+        pressure=[Profile(**{("channels" if k == "chambers" else k): v for k, v in p.items()})
+                  for p in data.get("pressure", [])],
+        sim_mocap_rate_hz=float(sim.get("mocap_rate_hz", 240.0)),
+        sim_lost_tracking={int(k): (int(v[0]), int(v[1]))
+                           for k, v in sim.get("lost_tracking", {}).items()},
+        sim_board_mute_at_s=_get(sim, "board_mute_at_s", None, float),
+        sim_bad_command_at_s=_get(sim, "bad_command_at_s", None, float),
+        source_text=source_text,
+    )
+    if s.loadcell not in ("sim", "phidget", "none"):
+        raise ValueError(f"devices.loadcell must be sim, phidget or none, got {s.loadcell!r}")
+    for p in s.heater:
+        if any(not 0 <= c < N_PWM for c in p.channels):
+            raise ValueError(f"heater channels must be in [0, {N_PWM - 1}], got {p.channels}")
+    for p in s.pressure:
+        if any(not 0 <= c < s.n_chambers for c in p.channels):
+            raise ValueError(f"pressure chambers must be in [0, {s.n_chambers - 1}], got "
+                             f"{p.channels}")
+    return s
+
+
+def load_scenario(path: str | os.PathLike) -> Scenario:
+    """Read a scenario file (.toml or .json)."""
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"scenario file {str(p)!r} not found")
+    text = p.read_text()
+    if p.suffix == ".json":
+        data = json.loads(text)
+    else:
+        try:
+            import tomllib
+        except ModuleNotFoundError as e:  # Python 3.10
+            raise RuntimeError("TOML scenarios need Python >= 3.11; use a .json scenario") from e
+        data = tomllib.loads(text)
+    return parse_scenario(data, text)
+
+
+def commands_at(s: Scenario, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """Heater duties (16,) and chamber pressures (n_chambers,) in Pa at time ``t`` (s)."""
+    duty = np.zeros(N_PWM)
+    p = np.zeros(s.n_chambers)
+    for prof in s.heater:
+        duty[prof.channels] = prof(t)
+    for prof in s.pressure:
+        p[prof.channels] = prof(t)
+    return duty, p
+
+
+# ---- running ------------------------------------------------------------------------------------
+
+@dataclass
+class RunResult:
+    """What run_scenario() did: loop summary, fault, log file, and the simulated board state."""
+
+    summary: dict
+    fault: str | None
+    fault_message: str
+    safe_state_ok: bool | None
+    log_path: str
+    messages: int
+    board_snapshot: dict | None = None
+
+
+def run_scenario(s: Scenario, *, out: str | os.PathLike | None = None,
+                 duration_s: float | None = None,
+                 on_flush: Callable[[int], None] | None = None,
+                 flush_interval_s: float = 0.5) -> RunResult:
+    """Run the experiment: devices (real or simulated), fixed-rate loop, MCAP log.
+
+    Each cycle reads motion capture (non-blocking), board replies and the load cell, checks the
+    faults, evaluates the command profiles and writes the board without waiting; everything is
+    logged. A fault stops the loop and puts the rig in the safe state (heaters off, regulators
+    vented); the fault and whether the board confirmed the safe state are logged too.
+    """
+    from contextlib import ExitStack
+
+    from .board_sim import SimBoard
+    from .loadcell import PhidgetLoadCell, SimLoadCell
+    from .log import McapLogger, frame_to_message
+    from .loop import FixedRateLoop
+    from .motive_sim import MotiveSimServer, pcc_arm_source
+    from .natnet import NatNetClient
+    from .pressure import PressureRegulators
+    from .pwm_board import PwmBoard
+    from .safety import SafeState, TrackingMonitor
+
+    duration = s.duration_s if duration_s is None else float(duration_s)
+    log_path = Path(out if out is not None else s.log)
+    with ExitStack() as stack:
+        sim_board = None
+        port = s.board
+        if s.board == "sim":
+            sim_board = stack.enter_context(SimBoard(n_pressure=s.n_chambers,
+                                                     watchdog_ms=s.watchdog_ms))
+            port = sim_board.port
+        if s.mocap == "sim":
+            src = pcc_arm_source(n_segments=len(s.bodies), lost=s.sim_lost_tracking)
+            srv = stack.enter_context(MotiveSimServer(src, rate_hz=s.sim_mocap_rate_hz))
+            host, cport = "127.0.0.1", srv.command_port
+        else:
+            host, _, p = s.mocap.rpartition(":")
+            cport = int(p) if p else 1510
+            host = host or s.mocap
+        board = stack.enter_context(PwmBoard(port, reply_timeout_s=s.serial_timeout_s,
+                                             n_pressure=s.n_chambers))
+        board.set_watchdog(s.watchdog_ms)
+        regs = PressureRegulators(board, s.n_segments, s.full_scale_pa, s.max_pressure_pa)
+        client = NatNetClient(host, local_interface=s.local_interface, command_port=cport,
+                              multicast=s.multicast, background=False)
+        client.connect()
+        stack.callback(client.close)
+        models = client.model_definitions()
+        if s.loadcell == "sim":
+            cell = SimLoadCell(lambda t: 0.2 * (1 - math.exp(-t / 0.5)))
+        elif s.loadcell == "phidget":
+            cell = stack.enter_context(PhidgetLoadCell())
+        else:
+            cell = None
+        logger = stack.enter_context(McapLogger(
+            log_path, flush_interval_s=flush_interval_s, on_flush=on_flush,
+            metadata={"scenario": s.source_text or s.name, "name": s.name,
+                      "started_unix_s": f"{time.time():.6f}"}))
+        logger.log("/mocap/models", {"rigid_bodies": [
+            {"id": rb.id, "name": rb.name, "marker_positions_m": rb.marker_positions}
+            for rb in models.rigid_bodies]})
+        monitor = TrackingMonitor(s.bodies, s.max_lost_frames, s.max_mocap_silence_s)
+        safe = SafeState([board])
+        state = {"muted": False}
+
+        def step(k: int, t: float) -> None:
+            # ---- read
+            client.poll()
+            frames = client.drain()
+            for f in frames:
+                logger.log("/mocap/frame", frame_to_message(f))
+            monitor.update(frames)
+            for st in board.poll():
+                logger.log("/board/status", {
+                    "ack_seq": st.ack_seq, "result": st.result, "flags": st.flags,
+                    "pressure_pa": regs._to_pa(st.pressure_adc).reshape(-1),
+                    "rx_bad": st.rx_bad, "rx_stale": st.rx_stale})
+            board.check_timeout()
+            if cell is not None:
+                logger.log("/loadcell/force", {"force_n": cell.read_force_n()})
+            # ---- update
+            duty, p = commands_at(s, t)
+            if s.sim_bad_command_at_s is not None and t >= s.sim_bad_command_at_s:
+                duty[0] = 1.5  # injected fault: an impossible duty
+            if (s.sim_board_mute_at_s is not None and sim_board is not None
+                    and t >= s.sim_board_mute_at_s and not state["muted"]):
+                sim_board.set_muted(True)  # injected fault: the cable is pulled
+                state["muted"] = True
+            # ---- write
+            if (duty > s.max_duty).any() or (duty < 0).any():
+                i = int(np.flatnonzero((duty > s.max_duty) | (duty < 0))[0])
+                logger.log("/board/rejected_command", {"t_s": t, "pwm_duty": duty})
+                raise CommandOutOfRange(f"pwm_duty[{i}] = {float(duty[i])} outside the "
+                                        f"scenario limit [0, {s.max_duty}]")
+            counts = regs.setpoint_counts(p)
+            seq = board.send_outputs(duty, counts)
+            logger.log("/board/command", {"t_s": t, "seq": seq, "pwm_duty": duty,
+                                          "pressure_pa": p, "pressure_counts": counts})
+
+        loop = FixedRateLoop(s.rate_hz, spin_s=s.spin_s, realtime_priority=s.realtime_priority,
+                             cpu=s.cpu)
+        stats = loop.run(step, duration_s=duration, safe_state=safe)
+        summary = stats.summary()
+        if stats.fault:
+            logger.log("/event/fault", {"fault": stats.fault, "message": stats.fault_message,
+                                        "safe_state_ok": stats.safe_state_ok,
+                                        "safe_state_errors": safe.errors})
+        else:
+            # normal end: leave the rig safe as well
+            try:
+                safe()
+            except Exception as e:  # noqa: BLE001 - logged, the watchdog covers it
+                logger.log("/event/error", {"message": str(e)})
+        logger.log("/loop/summary", summary)
+        logger.flush()
+        snap = None
+        if sim_board is not None:
+            # A board that could not confirm the safe state is made safe by its watchdog; wait
+            # that long before taking the snapshot the caller checks.
+            t_end = time.monotonic() + s.watchdog_ms * 1e-3 + 0.2
+            while not sim_board.snapshot()["outputs_off"] and time.monotonic() < t_end:
+                time.sleep(0.005)
+            snap = sim_board.snapshot()
+        return RunResult(summary, stats.fault, stats.fault_message, stats.safe_state_ok,
+                         str(log_path), logger.messages + 1, snap)
