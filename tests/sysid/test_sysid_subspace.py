@@ -12,7 +12,7 @@ from scipy.signal import dlsim
 from softarm import metrics
 from softarm.manipulator.model import printed_model_25mm
 from softarm.sysid import subspace as S
-from softarm.sysid.io import load_csv, save_csv
+from softarm.sysid.io import load_csv, load_log, save_csv
 
 DT = 0.02          # s, 50 Hz camera rate
 N_EST = 30000      # 600 s: three time constants of the slowest pole (194 s)
@@ -127,3 +127,25 @@ def test_continuous_conversion_matches_printed_model(records):
     Ac, Bc, _, _ = dm.to_continuous()
     np.testing.assert_allclose(Ac, model.A, atol=1e-8 * np.abs(model.A).max())
     np.testing.assert_allclose(Bc, model.B, atol=1e-10)
+
+
+def test_experiment_log_loads_and_resamples(tmp_path, records):
+    pytest.importorskip("mcap")
+    from softarm.hardware.log import McapLogger
+
+    _, u, y, _, _, _ = records
+    path = tmp_path / "run.mcap"
+    t0 = 1_700_000_000_000_000_000
+    with McapLogger(path) as log:
+        for k in range(400):
+            t = t0 + int(k * DT * 1e9)
+            log.log("/board/command", {"duty": {"V1": float(u[k, 0]), "V2": float(u[k, 1])}}, t)
+            log.log("/tip/polar", {"theta_rad": float(y[k, 0]), "rho_mm": float(y[k, 1])},
+                    t + 1000)
+    rec = load_log(path, "/board/command", ["duty.V1", "duty.V2"], "/tip/polar",
+                   ["theta_rad", "rho_mm"], DT)
+    assert rec.dt_s == DT and rec.n_samples >= 398
+    np.testing.assert_allclose(rec.u[:300], u[:300])
+    np.testing.assert_allclose(rec.y[1:300], y[1:300], rtol=1e-3, atol=1e-6 * np.abs(y).max())
+    with pytest.raises(ValueError, match="without field"):
+        load_log(path, "/board/command", ["duty.V3"], "/tip/polar", ["rho_mm"], DT)
