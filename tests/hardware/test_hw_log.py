@@ -152,7 +152,7 @@ def test_record_command_runs_scenario_and_converts(tmp_path, recorder):
         # one command per cycle, on the 5 ms grid; slots skipped by overruns are counted
         np.testing.assert_allclose(slots, np.rint(slots), atol=1e-6)
         assert (np.diff(slots) > 0.5).all()
-        assert int(np.rint(slots[-1])) - 199 == summary["missed_deadlines"]
+        assert int(np.rint(slots[-1])) - 199 == summary["skipped_slots"]
 
 
 def test_record_missing_port_is_a_clear_error(tmp_path, recorder):

@@ -31,8 +31,8 @@ def test_loop_runs_on_an_absolute_grid_and_counts_overruns():
     np.testing.assert_allclose(ts, slots * period, atol=1e-9)   # always on the grid
     # after the overrun at cycle 10 the loop skipped at least slots 11 and 12
     assert slots[11] - slots[10] >= 3
-    assert stats.missed_deadlines == int(slots[-1] - 29)        # every skipped slot counted
-    assert stats.missed_deadlines >= 2
+    assert stats.skipped_slots == int(slots[-1] - 29)           # every skipped slot counted
+    assert stats.skipped_slots >= 2 and stats.missed_deadlines >= 1
     assert (stats.lateness_ns[:30] >= 0).all()                  # never starts early
     # wall-clock times follow the slot numbers (absolute deadlines, no drift)
     wall = np.array([w for _, _, w in seen]) * 1e-9

@@ -279,14 +279,17 @@ class SimBoard:
 
     def _handle(self, f: bp.Frame) -> None:
         now = time.monotonic()
+        if f.type == bp.HELLO:
+            # HELLO is answered whatever its version: READY tells the host which version we speak
+            self._last_valid = now
+            self._send(bp.READY, f.seq, self._ready_payload())
+            return
         if f.version != self.version:
             self._status(f.seq, bp.RESULT_BAD_VERSION)
             return
         self._last_valid = now  # any valid frame feeds the watchdog
         t = f.type
-        if t == bp.HELLO:
-            self._send(bp.READY, f.seq, self._ready_payload())
-        elif t == bp.GET_STATUS:
+        if t == bp.GET_STATUS:
             self._status(f.seq, bp.RESULT_OK)
         elif t == bp.ALL_OFF:
             # safety first: ALL_OFF is obeyed whatever its sequence number

@@ -4,7 +4,8 @@ Each cycle k has the deadline ``t0 + k * period`` on time.perf_counter_ns(). The
 ``spin_s`` before the deadline, then spins on the clock, so wake-up jitter is the spin's
 resolution rather than the kernel's timer slack. Deadlines are absolute: a late cycle does not
 shift later ones. A cycle whose work is still running when its slot ends (deadline + period) has
-missed its deadline; the loop counts it and skips the slots it overran, staying on the grid.
+missed its deadline; the loop counts it, and skips (and counts) the slots that began while it
+was busy, staying on the grid.
 
 Optional real-time set-up (Linux): SCHED_FIFO priority (needs root or CAP_SYS_NICE), pinning
 to one CPU, locking memory (mlockall), and the garbage collector disabled while running, so a
@@ -38,13 +39,16 @@ class LoopStats:
 
     lateness_ns : (cycles,) wake-up time minus deadline, ns (the jitter).
     work_ns : (cycles,) duration of each step, ns.
-    missed_deadlines : slots whose work overran (deadline + period passed before it finished).
+    missed_deadlines : cycles whose work was still running when their slot ended (deadline +
+        period), i.e. whose output came late.
+    skipped_slots : slots not run at all because an overrunning cycle was still busy.
     fault : Fault.kind of the fault that stopped the loop, or None.
     """
 
     rate_hz: float
     cycles: int = 0
     missed_deadlines: int = 0
+    skipped_slots: int = 0
     lateness_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     work_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     fault: str | None = None
@@ -66,7 +70,8 @@ class LoopStats:
             "max_jitter_us": float(lat.max()) if lat.size else float("nan"),
             "p99_work_us": q(work, 99),
             "max_work_us": float(work.max()) if work.size else float("nan"),
-            "missed_deadlines": self.missed_deadlines, "realtime": self.realtime,
+            "missed_deadlines": self.missed_deadlines, "skipped_slots": self.skipped_slots,
+            "realtime": self.realtime,
             "cpu": self.cpu, "spin_us": self.spin_us, "fault": self.fault,
         }
 
@@ -167,6 +172,7 @@ class FixedRateLoop:
             gc.disable()
         k = 0
         missed = 0
+        skipped = 0
         try:
             t0 = clock() + period
             deadline = t0
@@ -184,10 +190,13 @@ class FixedRateLoop:
                 k += 1
                 deadline += period
                 if end > deadline:
-                    # overran into later slots: each slot that began during the work is missed
-                    skipped = (end - deadline) // period + 1
-                    missed += int(skipped)
-                    deadline += int(skipped) * period
+                    # This cycle's work ran past the end of its slot: a missed deadline. The
+                    # slots that began during the work are skipped, keeping the grid.
+                    missed += 1
+                    if k < n:
+                        skipped_n = (end - deadline) // period + 1
+                        skipped += skipped_n
+                        deadline += skipped_n * period
         except Fault as f:
             stats.fault = f.kind
             stats.fault_message = str(f)
@@ -198,6 +207,7 @@ class FixedRateLoop:
         finally:
             stats.cycles = k
             stats.missed_deadlines = missed
+            stats.skipped_slots = skipped
             if self.disable_gc and gc_was_enabled:
                 gc.enable()
             self._leave_realtime(saved)

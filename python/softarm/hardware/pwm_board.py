@@ -138,7 +138,7 @@ class PwmBoard:
                 self._write(bp.HELLO, b"")
                 next_hello = now + self.hello_interval_s
             for f in self._read_frames(min(0.02, self.ready_timeout_s)):
-                if f.type == bp.READY:
+                if f.type == bp.READY or f.version != bp.PROTOCOL_VERSION:
                     self._accept_ready(f)
                     return
 
