@@ -19,6 +19,7 @@ add_library(softarm_core STATIC
   cpp/src/workspace.cpp
   cpp/src/arclength.cpp
   cpp/src/shooting.cpp
+  cpp/src/multiple_shooting.cpp
   cpp/src/stepper.cpp
   cpp/src/controller.cpp
 )

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <string>
 
+#include "softarm/multiple_shooting.hpp"
 #include "softarm/stepper.hpp"
 
 namespace nb = nanobind;
@@ -144,19 +145,31 @@ NB_MODULE(_core, m) {
         "p0"_a, "R0"_a, "Build a validated rod model; node arrays have N+1 rows.");
 
   nb::class_<Simulator>(m, "Simulator")
-      .def("__init__", [](Simulator* self, const RodModel& model, double dt, double alpha, double tol,
-                          int max_iterations, bool broyden, int refresh_after) {
+      .def("__init__", [](Simulator* self, const RodModel& model, double dt, double alpha,
+                          const std::string& solver, double tol, int max_iterations, bool broyden,
+                          int refresh_after, int segments) {
         if (!(std::isfinite(tol) && tol > 0)) throw InvalidArgument("tol must be positive");
         if (max_iterations < 1) throw InvalidArgument("max_iterations must be >= 1");
+        if (segments < 0 || segments > model.N())
+          throw InvalidArgument("segments must be in [0, N] (0 = automatic)");
         ShootingOptions o;
         o.tol = tol;
         o.max_iterations = max_iterations;
         o.broyden = broyden;
         o.refresh_after = refresh_after;
-        new (self) Simulator(model, dt, alpha, std::make_unique<ShootingSolver>(o));
-      }, "model"_a, "dt"_a, "alpha"_a, "tol"_a = ShootingOptions{}.tol,
+        MultipleShootingOptions mo;
+        mo.tol = tol;
+        mo.max_iterations = max_iterations;
+        mo.segments = segments;
+        std::unique_ptr<BoundarySolver> bs;
+        if (solver == "shooting") bs = std::make_unique<ShootingSolver>(o);
+        else if (solver == "multiple_shooting") bs = std::make_unique<MultipleShootingSolver>(mo);
+        else if (solver == "auto") bs = std::make_unique<AutoSolver>(o, mo);
+        else throw InvalidArgument("solver must be 'auto', 'shooting' or 'multiple_shooting', got '" + solver + "'");
+        new (self) Simulator(model, dt, alpha, std::move(bs));
+      }, "model"_a, "dt"_a, "alpha"_a, "solver"_a = "auto", "tol"_a = ShootingOptions{}.tol,
          "max_iterations"_a = ShootingOptions{}.max_iterations, "broyden"_a = ShootingOptions{}.broyden,
-         "refresh_after"_a = ShootingOptions{}.refresh_after)
+         "refresh_after"_a = ShootingOptions{}.refresh_after, "segments"_a = 0)
       .def("step", [](Simulator& s) {
         nb::gil_scoped_release nogil;
         s.step();
@@ -216,6 +229,14 @@ NB_MODULE(_core, m) {
       .def_prop_ro("w", [](Simulator& s) { return vec_rows(s.workspace().cur.w); }, nb::rv_policy::move)
       .def_prop_ro("n", [](Simulator& s) { return vec_rows(s.workspace().cur.n); }, nb::rv_policy::move)
       .def_prop_ro("m", [](Simulator& s) { return vec_rows(s.workspace().cur.m); }, nb::rv_policy::move)
-      .def_prop_ro("v_t", [](Simulator& s) { return vec_rows(s.workspace().vt); }, nb::rv_policy::move)
-      .def_prop_ro("u_t", [](Simulator& s) { return vec_rows(s.workspace().ut); }, nb::rv_policy::move);
+      .def_prop_ro("v_t", [](Simulator& s) {
+        std::vector<Vec3> a(s.model().n_nodes());
+        for (size_t j = 0; j < a.size(); ++j) a[j] = s.v_t(static_cast<int>(j));
+        return vec_rows(a);
+      }, nb::rv_policy::move)
+      .def_prop_ro("u_t", [](Simulator& s) {
+        std::vector<Vec3> a(s.model().n_nodes());
+        for (size_t j = 0; j < a.size(); ++j) a[j] = s.u_t(static_cast<int>(j));
+        return vec_rows(a);
+      }, nb::rv_policy::move);
 }

@@ -12,20 +12,23 @@ ArcLength::ArcLength(const RodModel& model, Workspace& ws) : model_(model), ws_(
   m_c_ = ei / L;
 }
 
-void ArcLength::rhs(int k, const State& y, State& dy, int record_node) {
+void ArcLength::rhs(int slot, const State& y, State& dy, int record_node) {
+  const int k = Workspace::point_of_slot(slot);
   const PointCache& c = ws_.cache[k];
+  const SlotHistory& h = ws_.hist[slot];
   const Eigen::Map<const Vec3> p(y.data());
   const Eigen::Map<const Mat3> R(y.data() + 3);
   const Eigen::Map<const Vec3> n(y.data() + 12), m(y.data() + 15), q(y.data() + 18),
       w(y.data() + 21);
 
   // (3.8): v, u from the internal force and moment (diagonal K, B), in deviation form.
-  const Vec3 ev = c.minv_se.cwiseProduct(R.transpose() * n) + c.cv;
-  const Vec3 eu = c.minv_bt.cwiseProduct(R.transpose() * m) + c.cu;
+  const Vec3 ev = c.minv_se.cwiseProduct(R.transpose() * n) + h.cv;
+  const Vec3 eu = c.minv_bt.cwiseProduct(R.transpose() * m) + h.cu;
   const Vec3 v = c.vstar + ev, u = c.ustar + eu;
   // (3.3): time derivatives by the BDF formula.
   const double c0 = ws_.c0;
-  const Vec3 vt = c0 * ev + c.hv, ut = c0 * eu + c.hu, qt = c0 * q + c.qh, wt = c0 * w + c.wh;
+  const Vec3 vt = c0 * ev + h.hv, ut = c0 * eu + h.hu, qt = c0 * q + h.qh, wt = c0 * w + h.wh;
+  ws_.slot_trial[slot] = SlotValues{ev, eu, q, w};
 
   // (3.4), (3.22): f = f_l + f_e (environment, caller arrays), then per-node terms.
   const double lam = ws_.load_scale;
@@ -66,34 +69,38 @@ void ArcLength::rhs(int k, const State& y, State& dy, int record_node) {
     s.u[record_node] = u;
     s.q[record_node] = q;
     s.w[record_node] = w;
-    s.ev[record_node] = ev;
-    s.eu[record_node] = eu;
   }
 }
 
-bool ArcLength::residual(const double* x, double* r) {
+void ArcLength::base_state(const double* x, State& y) const {
   const RodSpec& spec = model_.spec();
-  const int N = model_.N();
-  const double h = model_.ds();
-  State y;
-  Eigen::Map<Vec3>(y.data()) = spec.p0;                        // (3.5)
+  Eigen::Map<Vec3>(y.data()) = spec.p0;  // (3.5)
   Eigen::Map<Mat3>(y.data() + 3) = spec.R0;
-  Eigen::Map<Vec3>(y.data() + 12) = f_c_ * Eigen::Map<const Vec3>(x);      // (3.6)
+  Eigen::Map<Vec3>(y.data() + 12) = f_c_ * Eigen::Map<const Vec3>(x);  // (3.6)
   Eigen::Map<Vec3>(y.data() + 15) = m_c_ * Eigen::Map<const Vec3>(x + 3);
-  y.tail<6>().setZero();                                       // q(0) = w(0) = 0 (3.5)
+  y.tail<6>().setZero();  // q(0) = w(0) = 0 (3.5)
+}
 
+bool ArcLength::integrate(int j0, int j1, State& y) {
+  const double h = model_.ds();
   State k1, k2, k3, k4, tmp;
-  for (int j = 0; j < N; ++j) {  // classic RK4 over the nodes; stages at s_j, s_j + h/2, s_j+1
-    rhs(2 * j, y, k1, j);
+  for (int j = j0; j < j1; ++j) {  // classic RK4 over the nodes; stages at s_j, s_j + h/2, s_j+1
+    rhs(4 * j, y, k1, j);
     tmp = y + 0.5 * h * k1;
-    rhs(2 * j + 1, tmp, k2, -1);
+    rhs(4 * j + 1, tmp, k2, -1);
     tmp = y + 0.5 * h * k2;
-    rhs(2 * j + 1, tmp, k3, -1);
+    rhs(4 * j + 2, tmp, k3, -1);
     tmp = y + h * k3;
-    rhs(2 * j + 2, tmp, k4, -1);
+    rhs(4 * j + 3, tmp, k4, -1);
     y += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
   }
-  rhs(2 * N, y, k1, N);  // tip values of v, u for the outputs and the tip acceleration
+  return y.allFinite();
+}
+
+bool ArcLength::tip_residual(const State& y, double* r) {
+  const int N = model_.N();
+  State dy;
+  rhs(4 * N, y, dy, N);  // tip values of v, u for the outputs
   if (!y.allFinite()) {
     for (int i = 0; i < 6; ++i) r[i] = 1e30;
     return false;
@@ -104,7 +111,7 @@ bool ArcLength::residual(const double* x, double* r) {
   const double lam = ws_.load_scale;
   Vec3 f_tip = lam * ws_.tip.force;
   if (ws_.tip.mass > 0) {
-    const Vec3 qt = ws_.c0 * qL + ws_.qh[N];
+    const Vec3 qt = ws_.c0 * qL + ws_.hist[4 * N].qh;
     f_tip += ws_.tip.mass * (lam * ws_.env.gravity - R * (wL.cross(qL) + qt));
   }
   // (3.7) with an applied tip load: n(L) = F_tip, m(L) = M_tip.
@@ -112,6 +119,13 @@ bool ArcLength::residual(const double* x, double* r) {
   rn = (nL - f_tip) / f_c_;
   rm = (mL - lam * ws_.tip.moment) / m_c_;
   return true;
+}
+
+bool ArcLength::residual(const double* x, double* r) {
+  State y;
+  base_state(x, y);
+  const bool ok = integrate(0, model_.N(), y);
+  return tip_residual(y, r) && ok;
 }
 
 }  // namespace softarm

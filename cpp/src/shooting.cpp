@@ -38,7 +38,6 @@ struct ShootingSolver::Impl {
     double* f = N_VGetArrayPointer(ff);
     const bool ok = self->ode->residual(x, f);
     self->last_r = Eigen::Map<const Vec6>(f);
-    if (std::getenv("SOFTARM_DEBUG")) std::fprintf(stderr, "  F %.3e\n", self->last_r.cwiseAbs().maxCoeff());
     // A non-finite integration is a recoverable error: KINSOL backtracks the step.
     return ok ? 0 : 1;
   }
@@ -47,7 +46,6 @@ struct ShootingSolver::Impl {
   static int jac_cb(N_Vector uu, N_Vector fu, SUNMatrix Jm, void* data, N_Vector, N_Vector) {
     auto* self = static_cast<Impl*>(data);
     const Eigen::Map<const Vec6> u0(N_VGetArrayPointer(uu)), f0(N_VGetArrayPointer(fu));
-    if (std::getenv("SOFTARM_DEBUG")) std::fprintf(stderr, "  jac need_fd %d valid %d\n", self->need_fd, self->jm_valid);
     if (self->need_fd || !self->jm_valid || !self->opt.broyden) {
       // Forward differences of the tip residual in the scaled base unknowns.
       Vec6 x = u0, r;
@@ -60,7 +58,6 @@ struct ShootingSolver::Impl {
         self->jm.col(jcol) = (r - f0) / h;
       }
       self->jm_valid = true;
-      if (std::getenv("SOFTARM_DEBUG")) { Eigen::JacobiSVD<Mat6> svd(self->jm); std::fprintf(stderr, "  FD jac cond %.3e smax %.3e\n", svd.singularValues()(0)/svd.singularValues()(5), svd.singularValues()(0)); }
       self->need_fd = false;
     } else if (self->have_prev) {
       // Broyden's (good) update from the previous iterate of this solve.
@@ -109,12 +106,12 @@ struct ShootingSolver::Impl {
     SUNContext_Free(&ctx);
   }
 
-  int run(bool fresh, const Vec6& x0, long* iters) {
+  int run(bool fresh, bool line_search, const Vec6& x0, long* iters) {
     double* ud = N_VGetArrayPointer(u);
     for (int i = 0; i < 6; ++i) ud[i] = x0[i];
     if (fresh) need_fd = true;
     have_prev = false;  // the residual changed with the step: no secant pair across steps
-    const int flag = KINSol(kmem, u, KIN_LINESEARCH, scale, scale);
+    const int flag = KINSol(kmem, u, line_search ? KIN_LINESEARCH : KIN_NONE, scale, scale);
     KINGetNumNonlinSolvIters(kmem, iters);
     return flag;
   }
@@ -129,11 +126,15 @@ SolveReport ShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x
   s.evals = 0;
   const Vec6 x0 = x;
   long iters = 0, total_iters = 0;
-  int flag = s.run(fresh, x0, &iters);
-  total_iters += iters;
-  bool ok = flag == KIN_SUCCESS || flag == KIN_INITIAL_GUESS_OK;
-  if (!ok && !fresh) {  // perhaps a poor secant model: retry with a difference Jacobian
-    flag = s.run(true, x0, &iters);
+  int flag = 0;
+  bool ok = false;
+  // Full Newton (or Broyden) steps first; then a fresh difference Jacobian; then a line search.
+  // Plain steps often succeed where the line search stalls on this ill-conditioned residual.
+  const bool plan_fresh[3] = {fresh, true, true};
+  const bool plan_ls[3] = {false, false, true};
+  for (int attempt = 0; attempt < 3 && !ok; ++attempt) {
+    if (attempt == 1 && fresh) continue;  // attempt 0 already had a fresh Jacobian
+    flag = s.run(plan_fresh[attempt], plan_ls[attempt], x0, &iters);
     total_iters += iters;
     ok = flag == KIN_SUCCESS || flag == KIN_INITIAL_GUESS_OK;
   }

@@ -59,29 +59,30 @@ void Simulator::fill_caches(bool with_history) {
     auto at = [&](const std::vector<Vec3>& a) -> Vec3 { return mid ? Vec3(0.5 * (a[j] + a[j + 1])) : a[j]; };
     const SectionProps& s = ws_.sec[k];
     PointCache& c = ws_.cache[k];
-    if (with_history) {
-      c.hv = at(ws_.hv);
-      c.hu = at(ws_.hu);
-      c.qh = at(ws_.qh);
-      c.wh = at(ws_.wh);
-    } else {
-      c.hv.setZero();
-      c.hu.setZero();
-      c.qh.setZero();
-      c.wh.setZero();
-    }
     c.vstar = model_.v_star(k);
     c.ustar = model_.u_star(k);
-    // (3.8): (K_se + c0 B_se) (v - v*) = R^T n - B_se (c0 v* + v_h), likewise u.
-    c.minv_se = (s.k_se + ws_.c0 * s.b_se).cwiseInverse();
+    c.minv_se = (s.k_se + ws_.c0 * s.b_se).cwiseInverse();  // (3.8)
     c.minv_bt = (s.k_bt + ws_.c0 * s.b_bt).cwiseInverse();
-    c.cv = -c.minv_se.cwiseProduct(s.b_se.cwiseProduct(c.hv));
-    c.cu = -c.minv_bt.cwiseProduct(s.b_bt.cwiseProduct(c.hu));
     c.rho_a = rho * s.area;
     c.rho_j = rho * s.inertia;
     // (3.22) gravity and buoyancy, plus the caller's distributed loads.
     c.f_body = buoy * s.area * ws_.env.gravity + at(ws_.f_ext);
     c.l_body = at(ws_.l_ext);
+  }
+  const int ns = static_cast<int>(ws_.hist.size());
+  for (int slot = 0; slot < ns; ++slot) {
+    SlotHistory& h = ws_.hist[slot];
+    if (!with_history) {
+      h.hv.setZero();
+      h.hu.setZero();
+      h.qh.setZero();
+      h.wh.setZero();
+    }
+    // (3.8): (K_se + c0 B_se)(v - v*) = R^T n - B_se (c0 v* + v_h), likewise u.
+    const int k = Workspace::point_of_slot(slot);
+    const PointCache& c = ws_.cache[k];
+    h.cv = -c.minv_se.cwiseProduct(ws_.sec[k].b_se.cwiseProduct(h.hv));
+    h.cu = -c.minv_bt.cwiseProduct(ws_.sec[k].b_bt.cwiseProduct(h.hu));
   }
 }
 
@@ -94,31 +95,28 @@ void Simulator::throw_failure(const char* what) const {
 }
 
 void Simulator::commit(bool at_rest) {
-  const int nn = model_.n_nodes();
-  for (int j = 0; j < nn; ++j) {
+  const int ns = static_cast<int>(ws_.hist.size());
+  for (int i = 0; i < ns; ++i) {
+    SlotValues& tr = ws_.slot_trial[i];
+    SlotValues& rate = ws_.slot_rate[i];
     if (at_rest) {
-      ws_.trial.q[j].setZero();
-      ws_.trial.w[j].setZero();
-      ws_.vt[j].setZero();
-      ws_.ut[j].setZero();
-      ws_.qt[j].setZero();
-      ws_.wt[j].setZero();
-      ws_.ev_prev[j] = ws_.trial.ev[j];
-      ws_.eu_prev[j] = ws_.trial.eu[j];
-      ws_.q_prev[j].setZero();
-      ws_.w_prev[j].setZero();
+      tr.q.setZero();
+      tr.w.setZero();
+      rate = SlotValues{Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
+      ws_.slot_prev[i] = tr;
     } else {
       // (3.3): X_t = c0 X + X_h at the new step.
-      ws_.vt[j] = ws_.c0 * ws_.trial.ev[j] + ws_.hv[j];
-      ws_.ut[j] = ws_.c0 * ws_.trial.eu[j] + ws_.hu[j];
-      ws_.qt[j] = ws_.c0 * ws_.trial.q[j] + ws_.qh[j];
-      ws_.wt[j] = ws_.c0 * ws_.trial.w[j] + ws_.wh[j];
-      ws_.ev_prev[j] = ws_.cur.ev[j];
-      ws_.eu_prev[j] = ws_.cur.eu[j];
-      ws_.q_prev[j] = ws_.cur.q[j];
-      ws_.w_prev[j] = ws_.cur.w[j];
+      const SlotHistory& h = ws_.hist[i];
+      rate = SlotValues{ws_.c0 * tr.ev + h.hv, ws_.c0 * tr.eu + h.hu, ws_.c0 * tr.q + h.qh,
+                        ws_.c0 * tr.w + h.wh};
+      ws_.slot_prev[i] = ws_.slot_cur[i];
     }
   }
+  if (at_rest) {
+    for (auto& q : ws_.trial.q) q.setZero();
+    for (auto& w : ws_.trial.w) w.setZero();
+  }
+  std::swap(ws_.slot_cur, ws_.slot_trial);
   std::swap(ws_.cur, ws_.trial);
 }
 
@@ -138,13 +136,16 @@ const SolveReport& Simulator::step() {
     ws_.c2 = (0.5 + alpha_) / (dt_ * (1.0 + alpha_));
     ws_.d1 = alpha_ / (1.0 + alpha_);
   }
-  const int nn = model_.n_nodes();
-  for (int j = 0; j < nn; ++j) {
+  const int ns = static_cast<int>(ws_.hist.size());
+  const double c1 = ws_.c1, c2 = ws_.c2, d1 = ws_.d1;
+  for (int i = 0; i < ns; ++i) {
+    const SlotValues &x1 = ws_.slot_cur[i], &x2 = ws_.slot_prev[i], &xt = ws_.slot_rate[i];
+    SlotHistory& h = ws_.hist[i];
     // c0 v* + v_h with c0 + c1 + c2 = 0: only deviations from v*, u* enter.
-    ws_.hv[j] = ws_.c1 * ws_.cur.ev[j] + ws_.c2 * ws_.ev_prev[j] + ws_.d1 * ws_.vt[j];
-    ws_.hu[j] = ws_.c1 * ws_.cur.eu[j] + ws_.c2 * ws_.eu_prev[j] + ws_.d1 * ws_.ut[j];
-    ws_.qh[j] = ws_.c1 * ws_.cur.q[j] + ws_.c2 * ws_.q_prev[j] + ws_.d1 * ws_.qt[j];
-    ws_.wh[j] = ws_.c1 * ws_.cur.w[j] + ws_.c2 * ws_.w_prev[j] + ws_.d1 * ws_.wt[j];
+    h.hv = c1 * x1.ev + c2 * x2.ev + d1 * xt.ev;
+    h.hu = c1 * x1.eu + c2 * x2.eu + d1 * xt.eu;
+    h.qh = c1 * x1.q + c2 * x2.q + d1 * xt.q;
+    h.wh = c1 * x1.w + c2 * x2.w + d1 * xt.w;
   }
   const double t_old = ws_.t;
   ws_.t = t_old + dt_;
@@ -231,8 +232,9 @@ double Simulator::elastic_energy() const {
   double e = 0.0;
   for (int j = 0; j < nn; ++j) {
     const SectionProps& s = ws_.sec[2 * j];
-    const Vec3& dv = ws_.cur.ev[j];
-    const Vec3& du = ws_.cur.eu[j];
+    const SlotValues& sv = ws_.slot_cur[j < nn - 1 ? 4 * j : 4 * (nn - 1)];
+    const Vec3& dv = sv.ev;
+    const Vec3& du = sv.eu;
     const double ej = 0.5 * dv.dot(s.k_se.cwiseProduct(dv)) + 0.5 * du.dot(s.k_bt.cwiseProduct(du));
     e += (j == 0 || j == nn - 1 ? 0.5 : 1.0) * ej;
   }

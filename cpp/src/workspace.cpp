@@ -11,8 +11,11 @@ Workspace::Workspace(const RodModel& model) {
   cache.resize(np);
   cur.resize(nn);
   trial.resize(nn);
-  for (auto* a : {&vt, &ut, &qt, &wt, &ev_prev, &eu_prev, &q_prev, &w_prev, &hv, &hu, &qh, &wh})
-    a->assign(nn, Vec3::Zero());
+  const int ns = 4 * model.N() + 1;
+  const SlotValues zero{Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
+  for (auto* a : {&slot_cur, &slot_trial, &slot_prev, &slot_rate}) a->assign(ns, zero);
+  hist.assign(ns, SlotHistory{Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero(),
+                              Vec3::Zero()});
 }
 
 }  // namespace softarm

@@ -19,10 +19,21 @@ class ArcLength {
   // Returns false if the integration produced a non-finite value.
   bool residual(const double* x, double* r);
 
+  // Building blocks for multiple shooting: the base state (3.5)-(3.6) for scaled x; RK4 over
+  // intervals [j0, j1) from y (in place, recording nodes j0 .. j1-1); the scaled tip residual
+  // (3.7) from the state at s = L (records node N). Each returns false on a non-finite value.
+  void base_state(const double* x, State& y) const;
+  bool integrate(int j0, int j1, State& y);
+  bool tip_residual(const State& y, double* r);
+
+  const RodModel& model() const { return model_; }
+  Workspace& workspace() { return ws_; }
+
   std::vector<NodeTerm*> terms;  // not owned
 
  private:
-  void rhs(int k, const State& y, State& dy, int record_node);
+  // Right-hand side at RK4 slot `slot` (see Workspace); records the slot's trial values.
+  void rhs(int slot, const State& y, State& dy, int record_node);
 
   const RodModel& model_;
   Workspace& ws_;

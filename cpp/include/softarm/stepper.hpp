@@ -35,6 +35,10 @@ class Simulator {
   // Reset to the undeformed rod at rest at time t.
   void reset(double t = 0.0);
 
+  // Time derivatives of v, u at node j (from the node's slot), for outputs.
+  Vec3 v_t(int j) const { return ws_.slot_rate[j < model_.N() ? 4 * j : 4 * model_.N()].ev; }
+  Vec3 u_t(int j) const { return ws_.slot_rate[j < model_.N() ? 4 * j : 4 * model_.N()].eu; }
+
   double kinetic_energy() const;  // [J], including the tip mass
   double elastic_energy() const;  // [J]
 

@@ -8,14 +8,29 @@
 
 namespace softarm {
 
+// Time history at one RK4 stage "slot". Every place where the arc-length right-hand side is
+// evaluated (4 stages per interval, plus the tip) keeps its own history, so the BDF formula
+// (3.3) always differences values of the same point: interpolating nodal histories to the
+// midpoints instead is inconsistent and was measured to pump energy into the rod.
+struct SlotHistory {
+  // (3.8) in deviation form: v - v* = (K + c0 B)^-1 [R^T n - B (c0 v* + v_h)]; cv, cu are its
+  // constant parts and hv = c0 v* + v_h, hu = c0 u* + u_h, so that v_t = c0 (v - v*) + hv.
+  Vec3 cv, cu, hv, hu;
+  Vec3 qh, wh;  // history terms of (3.3) for q, w
+};
+
+// ev = v - v*, eu = u - u* are kept instead of v, u: the axial strain of a stiff rod is ~1e-7,
+// which v itself (about 1) cannot resolve to the precision the time derivatives need.
+struct SlotValues {  // ev, eu, q, w at one slot
+  Vec3 ev, eu, q, w;
+};
+
 // Node-wise state of the rod at one time (arrays of N + 1 entries).
-// ev = v - v*, eu = u - u* are kept separately: the axial strain of a stiff rod is ~1e-7, which
-// v itself (about 1) cannot resolve to the precision the time derivatives need.
 struct NodeStates {
-  std::vector<Vec3> p, n, m, v, u, q, w, ev, eu;
+  std::vector<Vec3> p, n, m, v, u, q, w;
   std::vector<Mat3> R;
   void resize(int nn) {
-    for (auto* a : {&p, &n, &m, &v, &u, &q, &w, &ev, &eu}) a->assign(nn, Vec3::Zero());
+    for (auto* a : {&p, &n, &m, &v, &u, &q, &w}) a->assign(nn, Vec3::Zero());
     R.assign(nn, Mat3::Identity());
   }
 };
@@ -23,11 +38,7 @@ struct NodeStates {
 // Per-point quantities that are constant during one step's boundary-value solve.
 struct PointCache {
   Vec3 minv_se, minv_bt;   // diag (K + c0 B)^-1 of (3.8)
-  // (3.8) in deviation form: v - v* = (K + c0 B)^-1 [R^T n - B (c0 v* + v_h)]; cv, cu are the
-  // constant parts and hv = c0 v* + v_h, hu = c0 u* + u_h, so that v_t = c0 (v - v*) + hv.
-  Vec3 cv, cu, hv, hu;
   Vec3 vstar, ustar;
-  Vec3 qh, wh;             // BDF history terms of (3.3) for q, w
   double rho_a;            // rho A [kg/m]
   Vec3 rho_j;              // rho diag(J) [kg m]
   Vec3 f_body;             // (rho - rho_w) A g + external force [N/m], global
@@ -53,12 +64,14 @@ struct Workspace {
   std::vector<SectionProps> sec;
   std::vector<PointCache> cache;
 
-  // Committed state at step i, its time derivatives, and the state at step i - 1.
+  // Committed node state at step i (outputs) and the trial state of the solve in progress.
   NodeStates cur, trial;
-  std::vector<Vec3> vt, ut, qt, wt;
-  std::vector<Vec3> ev_prev, eu_prev, q_prev, w_prev;
-  // Node histories of the step being solved (hv = c0 v* + v_h, hu = c0 u* + u_h, q_h, w_h).
-  std::vector<Vec3> hv, hu, qh, wh;
+  // Slot states: 4 per interval (slot 4j = node j, 4j+1 and 4j+2 the midpoint stages, 4j+3 the
+  // end of the interval) and slot 4N at the tip. Committed (step i), trial, step i - 1, and the
+  // time derivatives at step i.
+  std::vector<SlotValues> slot_cur, slot_trial, slot_prev, slot_rate;
+  std::vector<SlotHistory> hist;  // histories of the step being solved
+  static int point_of_slot(int slot) { return slot / 4 * 2 + (slot % 4 == 0 ? 0 : slot % 4 == 3 ? 2 : 1); }
 
   // Base unknowns (n(0), m(0)) of the last two solutions, for warm starts.
   Eigen::Matrix<double, 6, 1> x_last = Eigen::Matrix<double, 6, 1>::Zero();
