@@ -21,7 +21,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from softarm.synthesis.hinf_norm import NormResult, hinf_norm
-from softarm.synthesis.lmi import KStep, PStep, k_step, lmi_gamma, p_step, stabilizability_P0
+from softarm.synthesis.lmi import (
+    KStep,
+    PStep,
+    k_step,
+    k_step_unstructured,
+    lmi_gamma,
+    p_step,
+    stabilizability_P0,
+)
 from softarm.synthesis.plant import RegulatorPlant, check_mask
 
 
@@ -104,7 +112,10 @@ def initialize(plant: RegulatorPlant, mask: np.ndarray, decay_rate: float = 0.0,
         if n_fixed:
             cur[nu - n_fixed:] = mask[nu - n_fixed:]
         try:
-            ks = k_step(work, P, cur, K, gain_bound=gain_bound)
+            if np.all(cur) and gain_bound is None:
+                ks = k_step_unstructured(work, P)  # exact, closed form
+            else:
+                ks = k_step(work, P, cur, K, gain_bound=gain_bound)
         except ValueError as exc:
             raise ValueError(f"mask cannot stabilize plant {plant.name!r} from this start: "
                              f"initialization round {rnd} ({n_fixed} structured rows): "

@@ -453,6 +453,60 @@ def k_step(plant: RegulatorPlant, P: np.ndarray, mask: np.ndarray, K0: np.ndarra
     return KStep(K, gamma, top, steps)
 
 
+def k_step_unstructured(plant: RegulatorPlant, P: np.ndarray, rtol: float = 1e-9) -> KStep:
+    """Exact K-step of (2.10) with K unconstrained, in closed form (no SDP).
+
+    With ``X = gamma P``, ``R = gamma^2 I - D11^T D11`` and ``W = I + D11 R^-1 D11^T``, the
+    Schur complement of (2.10) is quadratic in K:
+    ``F(K) = F0 + K^T L + L^T K + K^T G K`` with ``G = D12^T W D12`` and
+    ``L = B2^T X + D12^T W C1 + D12^T D11 R^-1 B1^T X``. If G > 0 it is minimized in the
+    matrix (Loewner) order by ``K* = -G^-1 L``, so the optimal gamma is the smallest gamma with
+    ``F0 - L^T G^-1 L < 0``, found by bisection (each test an n x n Cholesky). Raises ValueError
+    if G is singular (D12 without full column rank) or no gamma works for this P.
+    """
+    A, B1, B2, C1, D11, D12 = plant.A, plant.B1, plant.B2, plant.C1, plant.D11, plant.D12
+    dn = float(np.linalg.norm(D11, 2))
+
+    def parts(g):
+        X = g * P
+        R = g * g * np.eye(B1.shape[1]) - D11.T @ D11
+        Ri = np.linalg.inv(R)
+        W = np.eye(C1.shape[0]) + D11 @ Ri @ D11.T
+        G = D12.T @ W @ D12
+        L = B2.T @ X + D12.T @ W @ C1 + D12.T @ D11 @ Ri @ B1.T @ X
+        XB = X @ B1
+        F0 = X @ A + A.T @ X + C1.T @ W @ C1 + XB @ Ri @ XB.T
+        F0 = F0 + XB @ Ri @ D11.T @ C1 + (XB @ Ri @ D11.T @ C1).T
+        Ks = -np.linalg.solve(G, L)
+        F = F0 - L.T @ np.linalg.solve(G, L)
+        return 0.5 * (F + F.T), Ks, G
+
+    g_hi = max(2.0 * dn, 1.0)
+    _, _, G = parts(g_hi)
+    if np.min(np.linalg.eigvalsh(0.5 * (G + G.T))) <= 1e-12 * max(1.0, np.abs(G).max()):
+        raise ValueError("D12^T W D12 is singular: the closed-form unstructured K-step needs "
+                         "D12 with full column rank")
+    for _ in range(60):
+        if _is_neg_def(parts(g_hi)[0]):
+            break
+        g_hi *= 2.0
+    else:
+        raise ValueError("unstructured K-step infeasible: no gamma satisfies (2.10) with this P")
+    lo = dn
+    while g_hi - lo > rtol * g_hi:
+        mid = 0.5 * (lo + g_hi)
+        if _is_neg_def(parts(mid)[0]):
+            g_hi = mid
+        else:
+            lo = mid
+    g = g_hi * (1.0 + 10 * rtol)
+    K = parts(g)[1]
+    top = lmi_max_eig(plant, P, K, g)
+    if not top < 0:
+        raise ValueError(f"unstructured K-step re-check failed: max eigenvalue {top:.3e}")
+    return KStep(K, g, top, 0)
+
+
 def k_step_cvxpy(plant: RegulatorPlant, P: np.ndarray, mask: np.ndarray,
                  solver: str | None = None, gain_bound: float | None = None):
     """The K-step LMI (2.10) stated directly in cvxpy (for cross-checks; small plants).

@@ -232,7 +232,8 @@ def servo_controller(A, B, C, Q_y: float = 1.0, Q_int: float = 1.0, R_u: float =
     a Kalman filter on the plant augmented by harmonic oscillators at those frequencies.
 
     Weights: Q_y on the output, Q_int on the integral/resonant states, R_u on the input (LQR);
-    W_x, W_exo process and V_y measurement covariances (Kalman). ``decay_rate`` alpha >= 0 (1/s)
+    W_x I (plant states), W_exo I (oscillator states) process and V_y I measurement covariances
+    (Kalman). ``decay_rate`` alpha >= 0 (1/s)
     solves the LQR for A + alpha I, which puts every state-feedback pole left of -alpha. Returns an
     :class:`LTIController` with inputs (r, y_m). Raises ValueError if the augmented model is not
     stabilizable or detectable.
