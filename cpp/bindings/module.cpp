@@ -147,7 +147,7 @@ NB_MODULE(_core, m) {
   nb::class_<Simulator>(m, "Simulator")
       .def("__init__", [](Simulator* self, const RodModel& model, double dt, double alpha,
                           const std::string& solver, double tol, int max_iterations, bool broyden,
-                          int refresh_after, int segments) {
+                          int refresh_after, int refresh_every, int segments) {
         if (!(std::isfinite(tol) && tol > 0)) throw InvalidArgument("tol must be positive");
         if (max_iterations < 1) throw InvalidArgument("max_iterations must be >= 1");
         if (segments < 0 || segments > model.N())
@@ -157,6 +157,7 @@ NB_MODULE(_core, m) {
         o.max_iterations = max_iterations;
         o.broyden = broyden;
         o.refresh_after = refresh_after;
+        o.refresh_every = refresh_every;
         MultipleShootingOptions mo;
         mo.tol = tol;
         mo.max_iterations = max_iterations;
@@ -169,7 +170,8 @@ NB_MODULE(_core, m) {
         new (self) Simulator(model, dt, alpha, std::move(bs));
       }, "model"_a, "dt"_a, "alpha"_a, "solver"_a = "auto", "tol"_a = ShootingOptions{}.tol,
          "max_iterations"_a = ShootingOptions{}.max_iterations, "broyden"_a = ShootingOptions{}.broyden,
-         "refresh_after"_a = ShootingOptions{}.refresh_after, "segments"_a = 0)
+         "refresh_after"_a = ShootingOptions{}.refresh_after,
+         "refresh_every"_a = ShootingOptions{}.refresh_every, "segments"_a = 0)
       .def("step", [](Simulator& s) {
         nb::gil_scoped_release nogil;
         s.step();

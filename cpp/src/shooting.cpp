@@ -28,6 +28,8 @@ struct ShootingSolver::Impl {
   // previous point of this solve for the secant update.
   Mat6 jm = Mat6::Zero();
   bool jm_valid = false, need_fd = true, have_prev = false;
+  int solves_since_fd = 0;
+  bool fd_this_solve = false;
   Vec6 u_prev, f_prev;
 
   static int residual_cb(N_Vector uu, N_Vector ff, void* data) {
@@ -59,6 +61,7 @@ struct ShootingSolver::Impl {
       }
       self->jm_valid = true;
       self->need_fd = false;
+      self->fd_this_solve = true;
     } else if (self->have_prev) {
       // Broyden's (good) update from the previous iterate of this solve.
       const Vec6 s = u0 - self->u_prev, y = f0 - self->f_prev;
@@ -124,6 +127,7 @@ SolveReport ShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x
   Impl& s = *impl_;
   s.ode = &ode;
   s.evals = 0;
+  s.fd_this_solve = false;
   const Vec6 x0 = x;
   long iters = 0, total_iters = 0;
   int flag = 0;
@@ -138,7 +142,10 @@ SolveReport ShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x
     total_iters += iters;
     ok = flag == KIN_SUCCESS || flag == KIN_INITIAL_GUESS_OK;
   }
-  if (total_iters > s.opt.refresh_after || !ok) s.need_fd = true;
+  s.solves_since_fd = s.fd_this_solve ? 0 : s.solves_since_fd + 1;
+  if (total_iters > s.opt.refresh_after || !ok ||
+      (s.opt.refresh_every > 0 && s.solves_since_fd >= s.opt.refresh_every))
+    s.need_fd = true;
   double* ud = N_VGetArrayPointer(s.u);
   for (int i = 0; i < 6; ++i) x[i] = ud[i];
 

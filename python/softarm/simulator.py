@@ -61,12 +61,18 @@ class Simulator:
         Square-law drag coefficient matrix C [kg/m^2] of (3.22) (a scalar means C I).
     tip_mass : float
         Point mass at the free end [kg].
+    solver : str
+        "auto" (single shooting, multiple shooting where it fails), "shooting" (the
+        dissertation's single shooting only) or "multiple_shooting".
+    segments : int
+        Number of multiple-shooting segments (0: about 5 intervals each, 2..8).
     tol : float
         Shooting tolerance on the scaled tip residual (force / (E I / L^2), moment / (E I / L)).
     """
 
     def __init__(self, rod: Rod, dt: float, alpha: float = 0.0, *, gravity=(0.0, 0.0, 0.0),
                  fluid_density: float = 0.0, drag=0.0, tip_mass: float = 0.0,
+                 solver: str = "auto", segments: int = 0,
                  tol: float | None = None, max_iterations: int | None = None):
         if not isinstance(rod, Rod):
             raise TypeError(f"rod must be a softarm.Rod, got {type(rod).__name__}")
@@ -79,7 +85,7 @@ class Simulator:
             raise ValueError(f"alpha (BDF-alpha parameter) must be in [-0.5, 0], got {alpha}")
         self.rod = rod
         self.model = rod.model()
-        kw = {}
+        kw = {"solver": solver, "segments": int(segments)}
         if tol is not None:
             kw["tol"] = float(tol)
         if max_iterations is not None:

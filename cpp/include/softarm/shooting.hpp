@@ -32,6 +32,7 @@ struct ShootingOptions {
   // iteration); a fresh difference Jacobian when a step needed many iterations or failed.
   bool broyden = true;
   int refresh_after = 5;   // iterations after which the next step refreshes the Jacobian
+  int refresh_every = 0;   // also refresh every this many solves (0: never)
 };
 
 // Standard shooting method (Algorithm 4, line 3) on n(0), m(0), solved by KINSOL's Newton

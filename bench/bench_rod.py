@@ -1,0 +1,75 @@
+"""Microbenchmark of the Cosserat time step: median microseconds per step, as JSON records.
+
+Cases: the steel cantilever of shared/DESIGN.md 3.1 (E 200 GPa, r 1 mm, L 0.5 m, rho 8000,
+a 20 g tip mass released under gravity, dt 2 ms) at N = 40, 100, 200, and the hydrogel arm of
+Table 3.1 (N 80, dt 0.1 s) in water. Each step is timed separately (GIL released in C++);
+the median is reported with the solver's mean integrations per step.
+
+    python bench/bench_rod.py [--steps 2000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import numpy as np
+
+from softarm import presets
+from softarm.simulator import Simulator
+
+
+def machine() -> dict:
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "load_avg_1min": os.getloadavg()[0]}
+
+
+def time_steps(sim: Simulator, steps: int, warmup: int = 50) -> dict:
+    for _ in range(warmup):
+        sim.step()
+    core = sim.core
+    ts = np.empty(steps)
+    evals = 0
+    for i in range(steps):
+        t0 = time.perf_counter_ns()
+        core.step()
+        ts[i] = time.perf_counter_ns() - t0
+        evals += core.last_report["residual_evals"]
+    return {"us_per_step": float(np.median(ts) / 1e3), "us_per_step_p90": float(np.percentile(ts, 90) / 1e3),
+            "integrations_per_step": evals / steps}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--steps", type=int, default=2000)
+    args = ap.parse_args()
+    records = []
+    for N in (40, 100, 200):
+        sim = Simulator(presets.steel_cantilever(N=N), dt=2e-3, gravity=(-9.81, 0.0, 0.0),
+                        tip_mass=0.02)
+        rec = {"case": "steel_cantilever_tip_mass", "N": N, "dt": 2e-3}
+        rec.update(time_steps(sim, args.steps))
+        records.append(rec)
+    rod = presets.hydrogel_arm(N=80).with_(base_rotation=presets.horizontal_base())
+    sim = Simulator(rod, dt=0.1, gravity=(0.0, 0.0, -9.81), fluid_density=presets.WATER_DENSITY,
+                    drag=presets.hydrogel_drag_coefficient())
+    rec = {"case": "hydrogel_arm_table_3_1", "N": 80, "dt": 0.1}
+    rec.update(time_steps(sim, min(args.steps, 1000)))
+    records.append(rec)
+    m = machine()
+    for r in records:
+        r.update(m)
+    print(json.dumps(records, indent=1))
+
+
+if __name__ == "__main__":
+    main()
