@@ -17,7 +17,6 @@ import platform
 import time
 
 import numpy as np
-
 from softarm import presets
 from softarm.simulator import Simulator
 

@@ -9,4 +9,4 @@ except ImportError as exc:  # pragma: no cover - only without a built extension
 
 ConvergenceError = core.ConvergenceError
 
-__all__ = ["core", "ConvergenceError"]
+__all__ = ["ConvergenceError", "core"]

@@ -28,7 +28,7 @@ def hydrogel_arm(tapered: bool = True, N: int | None = None, **kw) -> Rod:
     """
     t = section("cosserat_tracking_ch3_1")["table_3_1"]
     period = section("hydrogel_arm_ch3_2")["vibration_test"]["period_s"]
-    args = dict(E=t["E_hydrogel_Pa"], density=t["rho_hydrogel_kg_m3"], poisson=0.5, tau=2 * period)
+    args = {"E": t["E_hydrogel_Pa"], "density": t["rho_hydrogel_kg_m3"], "poisson": 0.5, "tau": 2 * period}
     args.update(kw)
     N = int(N or t["N_nodes"])
     if tapered:
@@ -46,7 +46,7 @@ def silicone_table_3_1_literal(tapered: bool = True, N: int | None = None, **kw)
     are crystalline silicon's values), dimensions 10x the hydrogel arm."""
     t = section("cosserat_tracking_ch3_1")["table_3_1"]
     period = section("hydrogel_arm_ch3_2")["vibration_test"]["period_s"]
-    args = dict(E=t["E_silicone_Pa"], density=t["rho_silicone_kg_m3"], poisson=0.5, tau=2 * period)
+    args = {"E": t["E_silicone_Pa"], "density": t["rho_silicone_kg_m3"], "poisson": 0.5, "tau": 2 * period}
     args.update(kw)
     N = int(N or t["N_nodes"])
     L, rp, rd = 10 * t["L_m"], 10 * t["r_proximal_m"], 10 * t["r_distal_m"]
@@ -59,7 +59,7 @@ def silicone_segment(segments: int = 1, N: int = 40, tau: float = 0.0, **kw) -> 
     """The silicone segment of Table 3.4 (r0 5.3 cm, L0 18.5 cm, E 0.28 MPa, G 0.1 MPa,
     rho 792.8 kg/m^3); ``segments`` stacks identical segments (the arm has 2)."""
     t = section("silicone_arm_ch3_3")["table_3_4"]
-    args = dict(E=t["E_Pa"], G=t["G_Pa"], density=t["rho_kg_m3"], tau=tau)
+    args = {"E": t["E_Pa"], "G": t["G_Pa"], "density": t["rho_kg_m3"], "tau": tau}
     args.update(kw)
     return Rod(length=segments * t["L0_m"], N=N, radius=t["r0_m"], **args)
 
@@ -67,6 +67,6 @@ def silicone_segment(segments: int = 1, N: int = 40, tau: float = 0.0, **kw) -> 
 def steel_cantilever(N: int = 40, **kw) -> Rod:
     """The steel benchmark of shared/DESIGN.md 3.1: E 200 GPa, r 1 mm, L 0.5 m, rho 8000 kg/m^3
     (Poisson 0.3). Used with a 20 g tip mass released under gravity."""
-    args = dict(E=200e9, poisson=0.3, density=8000.0)
+    args = {"E": 200e9, "poisson": 0.3, "density": 8000.0}
     args.update(kw)
     return Rod(length=0.5, N=N, radius=1e-3, **args)

@@ -18,7 +18,7 @@ import numpy as np
 from softarm._native import ConvergenceError, core
 from softarm.rod import Rod
 
-__all__ = ["Simulator", "Trajectory", "ConvergenceError"]
+__all__ = ["ConvergenceError", "Simulator", "Trajectory"]
 
 _FIELDS = ("p", "R", "v", "u", "q", "w", "n", "m")
 
@@ -234,7 +234,7 @@ class Simulator:
         if n_steps is None:
             if not (np.isfinite(duration) and duration >= 0):
                 raise ValueError(f"duration must be >= 0 [s], got {duration}")
-            n_steps = int(round(duration / self.dt))
+            n_steps = round(duration / self.dt)
         if n_steps < 0 or every < 1:
             raise ValueError("n_steps must be >= 0 and every >= 1")
         unknown = set(record) - set(_FIELDS)

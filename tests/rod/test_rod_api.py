@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from softarm import presets
 from softarm._native import ConvergenceError
 from softarm.rod import Rod

@@ -1,8 +1,9 @@
 """The solver against answers we did not compute (shared/DESIGN.md section 7), at N = 40."""
 
+import itertools
+
 import numpy as np
 import pytest
-
 from softarm import validation as v
 
 
@@ -39,7 +40,7 @@ def test_shear_deflection_of_a_stubby_rod():
 
 def test_rk4_static_error_is_fourth_order_in_N():
     order, errs = v.convergence_order()
-    assert all(b < a for a, b in zip(errs, errs[1:]))
+    assert all(b < a for a, b in itertools.pairwise(errs))
     assert 3.8 < order < 4.2
 
 

@@ -1,0 +1,45 @@
+"""The command line: dispatch, help, errors, and the validate command's JSON."""
+
+import json
+import subprocess
+import sys
+
+from softarm import cli
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "softarm.cli", *args], check=False,
+                          capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_help_lists_every_command(capsys):
+    assert cli.main(["--help"]) == 0
+    out = capsys.readouterr().out
+    for name in list(cli.COMMANDS) + list(cli.REPRODUCE):
+        assert name in out
+
+
+def test_unknown_command_names_the_choices(capsys):
+    assert cli.main(["frobnicate"]) == 2
+    assert "validate" in capsys.readouterr().err
+    assert cli.main(["reproduce", "nothing"]) == 2
+    assert "beam-hinf" in capsys.readouterr().err
+
+
+def test_validate_json_rows_pass():
+    res = _run("validate", "--quick", "--json")
+    assert res.returncode == 0, res.stderr
+    rows = json.loads(res.stdout)
+    assert len(rows) >= 15
+    assert {"case", "expected", "computed", "rel_error", "pass"} <= set(rows[0])
+    assert all(r["pass"] for r in rows)
+
+
+def test_demo_writes_figures(tmp_path):
+    res = _run("demo", "--out", str(tmp_path), "--duration", "1.0", "--N", "20", "--no-progress")
+    assert res.returncode == 0, res.stderr
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["steps"] == 10
+    assert (tmp_path / "snapshots.png").stat().st_size > 10_000
+    assert (tmp_path / "tip_trajectory.png").stat().st_size > 10_000
