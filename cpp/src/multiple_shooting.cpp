@@ -120,7 +120,7 @@ struct MultipleShootingSolver::Impl {
     evals += (n + M - 1) / M;  // about n segment integrations
     return true;
   }
-  std::vector<double> scratch_u;
+  std::vector<double> scratch_u, scratch_u0, scratch_f;  // preallocated: no allocation per step
 
   explicit Impl(const MultipleShootingOptions& o) : opt(o) { SUNContext_Create(nullptr, &ctx); }
 
@@ -151,6 +151,8 @@ struct MultipleShootingSolver::Impl {
     y_end.assign(M, State::Zero());
     sc.resize(n);
     scratch_u.assign(n, 0.0);
+    scratch_u0.assign(n, 0.0);
+    scratch_f.assign(n, 0.0);
     u = N_VNew_Serial(n, ctx);
     scale = N_VNew_Serial(n, ctx);
     N_VConst(1.0, scale);
@@ -205,7 +207,8 @@ SolveReport MultipleShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 
   int flag = 0;
   long iters = 0, total = 0;
   bool ok = false;
-  std::vector<double> U0(U, U + s.n);
+  std::vector<double>& U0 = s.scratch_u0;
+  std::copy(U, U + s.n, U0.begin());
   for (int attempt = 0; attempt < 2 && !ok; ++attempt) {
     std::copy(U0.begin(), U0.end(), U);
     flag = KINSol(s.kmem, s.u, attempt == 0 ? KIN_NONE : KIN_LINESEARCH, s.scale, s.scale);
@@ -215,7 +218,7 @@ SolveReport MultipleShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 
   }
   for (int i = 0; i < 6; ++i) x[i] = U[i];
   // Record the node states of the returned point with one sweep over all segments.
-  std::vector<double> F(s.n);
+  std::vector<double>& F = s.scratch_f;
   const bool finite = s.residual(U, F.data());
   double rmax = 0;
   for (double f : F) rmax = std::max(rmax, std::isfinite(f) ? std::fabs(f) : INFINITY);

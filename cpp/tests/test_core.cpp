@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <new>
 
+#include "softarm/multiple_shooting.hpp"
 #include "softarm/stepper.hpp"
 
 // Count heap allocations so a test can assert that a time step allocates nothing.
@@ -91,4 +92,47 @@ TEST(Dynamics, FailedStepLeavesStateUnchanged) {
   EXPECT_THROW(sim.step(), ConvergenceError);
   EXPECT_EQ(sim.time(), t);
   EXPECT_TRUE(sim.workspace().cur.p.back().isApprox(tip));
+}
+
+TEST(MultipleShooting, AgreesWithSingleShootingAndDoesNotAllocate) {
+  RodModel model(steel_rod(40));
+  Simulator single(model, 2e-3, 0.0);
+  Simulator multi(model, 2e-3, 0.0, std::make_unique<MultipleShootingSolver>());
+  for (Simulator* s : {&single, &multi}) {
+    s->workspace().env.gravity = Vec3(-9.81, 0, 0);
+    s->workspace().tip.mass = 0.02;
+  }
+  for (int i = 0; i < 5; ++i) {
+    single.step();
+    multi.step();
+  }
+  const long before = g_allocs.load();
+  for (int i = 0; i < 5; ++i) {
+    single.step();
+    multi.step();
+  }
+  EXPECT_EQ(g_allocs.load() - before, 0);
+  EXPECT_LT((single.workspace().cur.p.back() - multi.workspace().cur.p.back()).norm(), 1e-9);
+  EXPECT_LT((single.workspace().cur.n.front() - multi.workspace().cur.n.front()).norm(),
+            1e-6 * single.force_scale());
+}
+
+TEST(MultipleShooting, SucceedsWhereSingleShootingFails) {
+  // Trapezoidal rule, released steel rod: single shooting loses the Newton basin (docs/cosserat.md).
+  RodModel model(steel_rod(40));
+  const double EI = 200e9 * M_PI * 1e-12 / 4;
+  auto run = [&](std::unique_ptr<BoundarySolver> solver) {
+    Simulator sim(model, 2e-3, -0.5, std::move(solver));
+    const Vec3 P(0.1 * EI / 0.25, 0, 0);
+    sim.workspace().tip.force = P;
+    sim.solve_static();
+    for (int i = 0; i < 400; ++i) {
+      const double lam = 0.5 * (1 + std::cos(M_PI * std::min((sim.time() + 2e-3) / 0.01, 1.0)));
+      sim.workspace().tip.force = lam * P;
+      sim.step();
+    }
+    return sim.time();
+  };
+  EXPECT_THROW(run(std::make_unique<ShootingSolver>()), ConvergenceError);
+  EXPECT_NEAR(run(std::make_unique<AutoSolver>(ShootingOptions{}, MultipleShootingOptions{})), 0.8, 1e-9);
 }
