@@ -51,6 +51,7 @@ class BoardStats:
     retries: int = 0
     watchdog_events: int = 0
     rejected: int = 0
+    tx_skipped: int = 0  # pipelined commands not sent because the line was still busy
 
 
 def duty_to_counts(duty) -> np.ndarray:
@@ -102,6 +103,8 @@ class PwmBoard:
         self._pending: dict[int, float] = {}  # seq -> send time (s, monotonic)
         self._pwm = np.zeros(bp.N_PWM, dtype=np.int64)
         self._prs = np.zeros(0, dtype=np.int64)
+        self._fd: int | None = None     # non-blocking descriptor for pipelined writes
+        self._txbuf = b""               # unwritten tail of a partially written frame
 
     # ---- connection ----------------------------------------------------------------------
     def open(self) -> Self:
@@ -123,6 +126,15 @@ class PwmBoard:
             self.close()
             raise
         self._prs = np.zeros(self.info.n_pressure, dtype=np.int64)
+        try:
+            fd = self._ser.fileno()
+        except (AttributeError, OSError, ValueError):  # URL handlers have no descriptor
+            fd = None
+        if fd is not None:
+            import fcntl
+
+            fcntl.fcntl(fd, fcntl.F_SETFL, fcntl.fcntl(fd, fcntl.F_GETFL) | os.O_NONBLOCK)
+        self._fd = fd
         return self
 
     def _wait_ready(self) -> None:
@@ -179,6 +191,9 @@ class PwmBoard:
 
     def _write(self, msg_type: int, payload: bytes) -> int:
         seq = self._next_seq()
+        if self._txbuf:  # finish a partially written pipelined frame first
+            self._ser.write(self._txbuf)
+            self._txbuf = b""
         self._ser.write(bp.encode_frame(msg_type, seq, payload))
         self.stats.sent += 1
         return seq
@@ -251,13 +266,42 @@ class PwmBoard:
             self._prs = c
         return bp.pack_set_outputs(self._pwm.tolist(), self._prs.tolist())
 
-    def send_outputs(self, pwm_duty=None, pressure_counts=None) -> int:
-        """Queue SET_OUTPUTS without waiting. ``None`` keeps the previous value. Returns the seq.
+    def _write_nowait(self, frame: bytes) -> bool:
+        """Write without ever blocking. A frame the OS takes only in part is completed on the
+        next call; while such a tail is pending, or when nothing fits, the new frame is not
+        sent (False): a backlog of stale set-points is worth nothing, and a board that stops
+        reading is caught by check_timeout()."""
+        if self._fd is None:
+            self._ser.write(frame)
+            return True
+        if self._txbuf:
+            try:
+                n = os.write(self._fd, self._txbuf)
+            except BlockingIOError:
+                n = 0
+            self._txbuf = self._txbuf[n:]
+            if self._txbuf:
+                return False
+        try:
+            n = os.write(self._fd, frame)
+        except BlockingIOError:
+            return False
+        self._txbuf = frame[n:]
+        return True
+
+    def send_outputs(self, pwm_duty=None, pressure_counts=None) -> int | None:
+        """Send SET_OUTPUTS without waiting. ``None`` keeps the previous value.
 
         pwm_duty : shape (16,), fractions in [0, 1]. pressure_counts : shape (n_pressure,), 12-bit.
+        Returns the seq, or None if the line was busy and the command was skipped (counted in
+        stats.tx_skipped; the next cycle sends the newer state).
         """
         payload = self._payload(pwm_duty, pressure_counts)
-        seq = self._write(bp.SET_OUTPUTS, payload)
+        seq = self._next_seq()
+        if not self._write_nowait(bp.encode_frame(bp.SET_OUTPUTS, seq, payload)):
+            self.stats.tx_skipped += 1
+            return None
+        self.stats.sent += 1
         self._pending[seq] = time.monotonic()
         return seq
 
