@@ -319,3 +319,21 @@ def test_pressure_regulators_first_order_response(sim, board):
         regs.set_pressures(np.full(8, 200e3))
     regs.vent()
     assert sim.snapshot()["setpoints"] == [0] * 8
+
+
+def test_pipelined_writes_never_block_on_a_hung_board(sim, board):
+    """A board that stops reading must not stall the loop: commands are skipped, then the
+    reply timeout raises SerialTimeout; the watchdog switches the outputs off."""
+    board.reply_timeout_s = 0.05
+    board.send_outputs(np.full(16, 0.3), [0] * 8)
+    time.sleep(0.05)
+    board.poll()
+    sim.set_stalled(True)
+    t0 = time.monotonic()
+    sent = [board.send_outputs(np.full(16, 0.3), [0] * 8) for _ in range(5000)]
+    assert time.monotonic() - t0 < 2.0          # never blocked on the full pseudo-terminal
+    assert board.stats.tx_skipped > 0 and sent.count(None) == board.stats.tx_skipped
+    with pytest.raises(SerialTimeout, match="did not answer"):
+        board.check_timeout()
+    time.sleep(0.3)
+    assert sim.snapshot()["outputs_off"] and sim.snapshot()["watchdog_trips"] == 1

@@ -131,6 +131,7 @@ class SimBoard:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._muted = False
+        self._stalled = False
         self._rxbuf = bytearray()
         self.decoder = bp.FrameDecoder()
         self.port = ""
@@ -177,6 +178,13 @@ class SimBoard:
         """Mute the board as if its cable were unplugged: it neither receives nor answers."""
         with self._lock:
             self._muted = bool(muted)
+
+    def set_stalled(self, stalled: bool) -> None:
+        """Stop reading the line, as a hung main loop would; the host's bytes pile up in the
+        pseudo-terminal. The watchdog still acts (on the Mega the AVR hardware watchdog resets
+        a hung sketch, which also switches the outputs off)."""
+        with self._lock:
+            self._stalled = bool(stalled)
 
     def inject_tx(self, raw: bytes) -> None:
         """Write raw bytes towards the host (line noise, garbage) bypassing the framing."""
@@ -227,6 +235,11 @@ class SimBoard:
     def _run(self) -> None:
         last = time.monotonic()
         while not self._stop.is_set():
+            if self._stalled:
+                time.sleep(self.tick_s)
+                with self._lock:
+                    self._watchdog(time.monotonic())
+                continue
             try:
                 r, _, _ = select.select([self._master], [], [], self.tick_s)
             except (OSError, ValueError):
