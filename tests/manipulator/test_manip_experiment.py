@@ -35,5 +35,6 @@ def test_reproduce_writes_figures_and_flat_records(tmp_path, capsys):
     t24 = [r for r in records if r["table"] == "2.4" and r["controller"] == "servo_ours"]
     assert len(t24) == len(ref["table_2_4_payload"])
     assert all("published_dx_mm" in r and r["dx_mm"] > 0 for r in t24)
-    lmi = next(r for r in records if r["table"] == "hinf_lmi")
-    assert lmi["certified_below_lmi_bound"]
+    lmi = [r for r in records if r["table"] == "hinf_lmi"]
+    assert len(lmi) == 2 and all(r["certified_below_lmi_bound"] for r in lmi)
+    assert all(r["closed_loop_stable"] for r in t22)

@@ -163,7 +163,7 @@ def _loop_analysis(model: ManipulatorModel, sof_res) -> list[dict]:
     return rows
 
 
-def _lmi_rows(model: ManipulatorModel, sof_res) -> list[dict]:
+def _lmi_rows(model: ManipulatorModel, sof_res, pi_res) -> list[dict]:
     from softarm.synthesis import output_feedback as of
 
     K = printed_gains()["K_Hinf"]
@@ -172,10 +172,19 @@ def _lmi_rows(model: ManipulatorModel, sof_res) -> list[dict]:
              "gamma_lmi": sof_res.gamma_lmi, "gamma_certified": sof_res.gamma_certified,
              "gamma_dynamic_lower_bound": sof_res.gamma_dynamic_lower_bound,
              "coupling_residual": sof_res.coupling_residual,
-             "k_hinf_ours": np.array2string(-sof_res.F, precision=4, separator=","),
+             "k_hinf_ours": np.array2string(-sof_res.F, precision=4, separator=",",
+                                            max_line_width=10_000).replace(" ", ""),
              "printed_k_hinf_certified_norm": of.certified_norm(plant, -K),
              "certified_below_lmi_bound": bool(sof_res.gamma_certified
-                                               <= sof_res.gamma_lmi * (1 + 1e-6))}]
+                                               <= sof_res.gamma_lmi * (1 + 1e-6))},
+            {"table": "hinf_lmi", "framework": "integral_augmented_ours",
+             "gamma_lmi": pi_res.gamma_lmi, "gamma_certified": pi_res.gamma_certified,
+             "gamma_dynamic_lower_bound": pi_res.gamma_dynamic_lower_bound,
+             "coupling_residual": pi_res.coupling_residual,
+             "k_hinf_ours": np.array2string(pi_res.F, precision=4, separator=",",
+                                            max_line_width=10_000).replace(" ", ""),
+             "certified_below_lmi_bound": bool(pi_res.gamma_certified
+                                               <= pi_res.gamma_lmi * (1 + 1e-6))}]
 
 
 def _payload_rows() -> tuple[list[dict], dict]:
@@ -365,14 +374,16 @@ def run(out: Path) -> list[dict]:
     model = printed_model_25mm()
     ident_row, ident = _identification(20.0)
     lmi_ctrl, sof_res = controllers.lmi_hinf(model)
+    pi_ctrl, pi_res = controllers.hinf_pi(model)
     ctrls = [(controllers.printed_hinf(), "hinf_printed", "Hinf"),
              (controllers.printed_observer(model), "observer_printed", "Observer"),
              (lmi_ctrl, "hinf_lmi_ours", "Hinf"),
+             (pi_ctrl, "hinf_pi_ours", "Hinf"),
              (controllers.lq_observer(model), "observer_lq_ours", "Observer"),
              (controllers.servo(model), "servo_ours", "Hinf"),
              (controllers.servo(model, noise_model=True), "servo_noise_model_ours", "Hinf")]
     rows22, runs = _table_22(model, ctrls, ident["model"])
-    records = rows22 + _loop_analysis(model, sof_res) + _lmi_rows(model, sof_res)
+    records = rows22 + _loop_analysis(model, sof_res) + _lmi_rows(model, sof_res, pi_res)
     records.append(ident_row)
     records += _other_paths_rows(model)
     rows24, traces = _payload_rows()
@@ -410,8 +421,9 @@ def main(argv: list[str]) -> int:
                   "open_loop_slow_poles_1_s", "closed_loop_slow_poles_1_s",
                   "state_feedback_slow_poles_1_s", "error_gain_at_ref_freq",
                   "hinf_norm_error_framework", "hinf_norm_printed_framework"])
-    _print_table("Duan-Yu H-inf static output feedback on (2.25)-(2.26)", by("hinf_lmi"),
-                 ["gamma_lmi", "gamma_certified", "gamma_dynamic_lower_bound",
+    _print_table("Duan-Yu H-inf static output feedback: (2.25)-(2.26) and our integral-augmented "
+                 "plant", by("hinf_lmi"),
+                 ["framework", "gamma_lmi", "gamma_certified", "gamma_dynamic_lower_bound",
                   "printed_k_hinf_certified_norm", "certified_below_lmi_bound", "k_hinf_ours"])
     _print_table("Identification from a simulated record of the printed model",
                  by("identification"),

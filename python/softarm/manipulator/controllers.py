@@ -44,6 +44,22 @@ def lmi_hinf(model: ManipulatorModel) -> tuple[obs.LTIController, sof.SOFResult]
                              "hinf_lmi_ours"), res
 
 
+def hinf_pi(model: ManipulatorModel, W_int: float = 1.0, W_u: float = 1e-5):
+    """Our H-inf design with integral action: a static Duan-Yu gain on the framework augmented by
+    the integral of the measured error (:func:`~softarm.synthesis.output_feedback.
+    integral_tracking_plant`); realized as u = F_p (r - y_m) + F_i q, q' = r - y_m.
+
+    Returns (controller, SOFResult).
+    """
+    plant = sof.integral_tracking_plant(model.A, model.B, model.C, W_int, W_u)
+    res = sof.hinf_static_output_feedback(plant)
+    p = model.C.shape[0]
+    Fp, Fi = res.F[:, :p], res.F[:, p:]
+    ctrl = obs.LTIController(np.zeros((p, p)), np.eye(p), -np.eye(p), Fi, Fp, -Fp,
+                             "hinf_pi_ours")
+    return ctrl, res
+
+
 def lq_observer(model: ManipulatorModel) -> obs.LTIController:
     """Our (2.20)-(2.21) controller: K_O by LQR, L by Kalman, plus equilibrium feedforward."""
     Q = 1e2 * model.C.T @ model.C + 1e-9 * np.eye(model.n_states)

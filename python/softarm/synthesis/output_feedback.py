@@ -312,3 +312,26 @@ def hinf_static_output_feedback(plant: GeneralizedPlant, gamma_slack: float = 1.
             except RuntimeError:
                 pass
     return SOFResult(best_F, best_g, cert, g_dyn, resid, it)
+
+
+def integral_tracking_plant(A, B, C, W_int: float = 1.0, W_u: float = 1e-5) -> GeneralizedPlant:
+    """The framework (2.25) augmented with integral action (our design, not in the dissertation).
+
+    States (x, q) with q' = e_m = r - C x - n (integral of the measured tracking error, D = 0);
+    w = [r, d, n] as in (2.26); performance z = [W_int q; W_u u]; the static gain acts on the
+    measurements [e_m; q], so u = F_p e_m + F_i q is a PI law. Unlike z = r - y of (2.26), whose
+    feedthrough D11 = I makes gamma >= 1 for every gain (and lets a negligible gain be optimal),
+    this objective can only be made small by a loop that drives the integrated error down.
+    """
+    A, B, C = (np.asarray(M, dtype=float) for M in (A, B, C))
+    n, m = B.shape
+    p = C.shape[0]
+    Z = np.zeros
+    Aa = np.block([[A, Z((n, p))], [-C, Z((p, p))]])
+    B1 = np.block([[Z((n, p)), B, Z((n, p))], [np.eye(p), Z((p, m)), -np.eye(p)]])
+    B2 = np.vstack([B, Z((p, m))])
+    C1 = np.block([[Z((p, n)), W_int * np.eye(p)], [Z((m, n)), Z((m, p))]])
+    D12 = np.vstack([Z((p, m)), W_u * np.eye(m)])
+    C2 = np.block([[-C, Z((p, p))], [Z((p, n)), np.eye(p)]])
+    D21 = np.block([[np.eye(p), Z((p, m)), -np.eye(p)], [Z((p, 2 * p + m))]])
+    return GeneralizedPlant(Aa, B1, B2, C1, C2, Z((p + m, 2 * p + m)), D12, D21, Z((2 * p, m)))
