@@ -147,3 +147,39 @@ def test_sim_devices_command_serves_board_mocap_camera(sim_devices):
     proc.send_signal(signal.SIGTERM)
     t0 = time.monotonic()
     assert proc.wait(timeout=10) == 0 and time.monotonic() - t0 < 5
+
+
+def test_sim_devices_streams_a_recorded_log(tmp_path):
+    from softarm.hardware.log import McapLogger, frame_to_message
+    from softarm.hardware.motive_sim import pcc_arm_source, quantize_body
+    from softarm.hardware.natnet import MocapFrame
+
+    src = pcc_arm_source(n_segments=2)
+    frames = [MocapFrame(k + 1, tuple(quantize_body(b) for b in src(k, k / 240)),
+                         timestamp_s=k / 240) for k in range(120)]
+    with McapLogger(tmp_path / "rec.mcap") as lg:
+        for f in frames:
+            lg.log("/mocap/frame", frame_to_message(f))
+    env = dict(os.environ, PYTHONPATH=str(REPO / "python"))
+    p = subprocess.Popen([sys.executable, "-m", "softarm.cli", "sim-devices", "--no-board",
+                          "--command-port", "0", "--mocap-rate", "240", "--replay",
+                          str(tmp_path / "rec.mcap"), "--duration", "30"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    try:
+        r, _, _ = select.select([p.stdout], [], [], 20.0)
+        assert r
+        info = json.loads(p.stdout.readline())
+        with NatNetClient(command_port=info["natnet_command_port"]) as c:
+            got = []
+            while len(got) < 120:
+                f = c.get_frame(2.0)
+                if f is None:
+                    break
+                got.append(f)
+    finally:
+        p.send_signal(signal.SIGTERM)
+        p.wait(timeout=10)
+        p.stdout.close()
+        p.stderr.close()
+    assert [(f.frame_number, f.rigid_bodies) for f in got] == [
+        (f.frame_number, f.rigid_bodies) for f in frames]

@@ -27,6 +27,9 @@ def sim_devices_main(argv: list[str]) -> int:
     ap.add_argument("--multicast", action="store_true", help="stream frames by multicast")
     ap.add_argument("--multicast-group", default="239.255.42.99")
     ap.add_argument("--data-port", type=int, default=1511)
+    ap.add_argument("--replay", default=None, metavar="LOG.mcap",
+                    help="stream the motion-capture frames of a recorded log instead of the "
+                         "simulated arm (at --mocap-rate)")
     ap.add_argument("--camera", action="store_true", help="also serve a simulated MJPEG camera")
     ap.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
     args = ap.parse_args(argv)
@@ -48,9 +51,20 @@ def sim_devices_main(argv: list[str]) -> int:
             from .motive_sim import MotiveSimServer, default_descriptions, pcc_arm_source
 
             major, minor = (int(x) for x in args.natnet_version.split(".")[:2])
+            source = pcc_arm_source(n_segments=args.bodies)
+            n_bodies = args.bodies
+            if args.replay:
+                from .log import message_to_frame, read_log
+
+                source = [message_to_frame(m.data)
+                          for m in read_log(args.replay).topic("/mocap/frame")]
+                if not source:
+                    print(f"softarm sim-devices: no /mocap/frame messages in {args.replay}",
+                          file=sys.stderr)
+                    return 2
+                n_bodies = len(source[0].rigid_bodies)
             try:
-                srv = MotiveSimServer(pcc_arm_source(n_segments=args.bodies),
-                                      models=default_descriptions(args.bodies),
+                srv = MotiveSimServer(source, models=default_descriptions(n_bodies),
                                       rate_hz=args.mocap_rate, version=(major, minor),
                                       interface=args.interface, command_port=args.command_port,
                                       multicast=args.multicast,
