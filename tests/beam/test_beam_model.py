@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from softarm.beam import (
     BeamParams,
     exact_counterpart,
@@ -18,6 +17,18 @@ from softarm.beam.regulator import beam_plant, settling_time, simulate_closed_lo
 from softarm.reference import section
 
 P = BeamParams.table_2_1()
+
+@pytest.fixture(autouse=True, scope="module")
+def _single_thread_blas():
+    """Small dense factorizations run far faster single-threaded on a shared 2-core machine."""
+    from softarm.synthesis._blas import blas_threads, limit_blas_threads
+
+    before = blas_threads()
+    limit_blas_threads(1)
+    yield
+    if before:
+        limit_blas_threads(before)
+
 
 
 def test_printed_matrix_entries_match_the_dissertation():

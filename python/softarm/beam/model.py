@@ -147,7 +147,7 @@ def model_frequencies(params: BeamParams, N: int, bc: str = "printed") -> np.nda
 
 def _cantilever_beta_L(n_modes: int) -> np.ndarray:
     """Roots of ``cos(z) cosh(z) = -1`` (clamped-free), ascending, shape (n_modes,)."""
-    f = lambda z: np.cos(z) * np.cosh(z) + 1.0  # noqa: E731
+    f = lambda z: np.cos(z) * np.cosh(z) + 1.0
     roots = []
     for n in range(1, n_modes + 1):
         lo, hi = (n - 0.5) * np.pi - 0.5 * np.pi, (n - 0.5) * np.pi + 0.5 * np.pi

@@ -36,7 +36,7 @@ def simulate_closed_loop(A_cl: np.ndarray, x0: np.ndarray, T_s: float = 20.0,
     """
     if dt_s <= 0 or T_s <= 0:
         raise ValueError(f"T_s and dt_s must be > 0, got {T_s}, {dt_s}")
-    steps = int(round(T_s / dt_s))
+    steps = round(T_s / dt_s)
     t = dt_s * np.arange(steps + 1)
     Phi = sla.expm(A_cl * dt_s)
     X = np.empty((steps + 1, x0.size))

@@ -32,7 +32,6 @@ import scipy.linalg as sla
 from softarm.synthesis.hinf_norm import NormResult, hinf_norm
 from softarm.synthesis.plant import RegulatorPlant
 
-
 # ----------------------------------------------------------------------------- the LMI (2.10)
 
 def lmi_matrix(plant: RegulatorPlant, P: np.ndarray, K: np.ndarray, gamma: float) -> np.ndarray:
@@ -193,17 +192,14 @@ def p_step_sdp(plant: RegulatorPlant, K: np.ndarray, solver: str | None = None):
 def choose_solver(lmi_rows: int, n_vars: int) -> str:
     """cvxpy solver by size: Clarabel for small SDPs (fast, accurate; memory grows as
     (rows^2/2)^2), CVXOPT for larger blocks with few variables; MOSEK when licensed."""
+    import os
+
     import cvxpy as cp
 
     installed = cp.installed_solvers()
-    if "MOSEK" in installed:
-        try:
-            import mosek
-
-            mosek.Env().checkoutlicense(mosek.feature.pton)
-            return "MOSEK"
-        except Exception:
-            pass
+    licence = os.environ.get("MOSEKLM_LICENSE_FILE") or os.path.expanduser("~/mosek/mosek.lic")
+    if "MOSEK" in installed and os.path.exists(licence):
+        return "MOSEK"
     if lmi_rows <= 60 and "CLARABEL" in installed:
         return "CLARABEL"
     if "CVXOPT" in installed:
@@ -440,7 +436,7 @@ def k_step(plant: RegulatorPlant, P: np.ndarray, mask: np.ndarray, K0: np.ndarra
                              f"given P (phase I ended at max eigenvalue {x[-1]:.3e} >= 0)")
         k0 = x[:m]
         g0 = g_big
-    x, st, ok = _barrier_minimize(lmi, np.r_[k0, g0], np.r_[np.zeros(m), 1.0],
+    x, st, _converged = _barrier_minimize(lmi, np.r_[k0, g0], np.r_[np.zeros(m), 1.0],
                                   np.r_[lo_k, -np.inf], np.r_[hi_k, np.inf],
                                   gap_tol=rtol * max(dnorm, 1e-3))
     steps += st
@@ -598,3 +594,4 @@ def unstructured_optimum_sdp(plant: RegulatorPlant, solver: str | None = None):
         raise ValueError(f"unstructured H-inf SDP failed: status {prob.status}")
     K = L.value @ np.linalg.inv(Y.value)
     return K, float(g.value)
+
