@@ -274,7 +274,13 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--qn-time", type=float, default=60.0,
                     help="time budget of the quasi-Newton method in s (0: skip)")
     ap.add_argument("--no-figures", action="store_true")
+    ap.add_argument("--blas-threads", type=int, default=1,
+                    help="OpenBLAS threads (1 is fastest for these small factorizations)")
     a = ap.parse_args(argv)
+    if a.blas_threads > 0:
+        from softarm.synthesis._blas import limit_blas_threads
+
+        limit_blas_threads(a.blas_threads)
     N = a.N if a.N is not None else (8 if a.quick else 40)
     max_iter = a.max_iter if a.max_iter is not None else (10 if a.quick else 20)
     rpr = a.rows_per_round if a.rows_per_round is not None else (1 if N <= 10 else N)
