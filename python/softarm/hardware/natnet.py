@@ -573,6 +573,7 @@ class NatNetClient:
         self._stop = threading.Event()
         self._keepalive = True
         self._next_keepalive = 0.0
+        self._pending_bitstream: tuple[int, int] | None = None
 
     # ---- lifecycle ------------------------------------------------------------------------
     def connect(self) -> ServerInfo:
@@ -673,12 +674,17 @@ class NatNetClient:
     def request_bitstream(self, version: tuple[int, int]) -> None:
         """Ask the server to stream NatNet ``version`` (unicast only, as in Motive)."""
         v = check_version(version)
-        resp = self.command(f"Bitstream,{v[0]}.{v[1]}")
-        if len(resp) >= 4 and _I32.unpack_from(resp, 0)[0] != 0:
+        # The receiver switches the decoding version the moment the server's answer arrives:
+        # the frames right behind it in the socket are already in the new version.
+        self._pending_bitstream = v
+        try:
+            resp = self.command(f"Bitstream,{v[0]}.{v[1]}")
+        finally:
+            self._pending_bitstream = None
+        if len(resp) < 4 or _I32.unpack_from(resp, 0)[0] != 0:
             raise NatNetError(f"server refused to switch to NatNet {v[0]}.{v[1]}")
         with self._cond:
             self.version = v
-            self._frames.clear()
 
     # ---- frames -----------------------------------------------------------------------------
     def get_frame(self, timeout_s: float = 1.0) -> MocapFrame | None:
@@ -794,7 +800,16 @@ class NatNetClient:
                         self.version = tuple(info.natnet_version[:2])
                     self._replies.append((msg_id, bytes(payload)))
                     self._cond.notify_all()
-            elif msg_id in (NAT_MODELDEF, NAT_RESPONSE, NAT_UNRECOGNIZED_REQUEST,
+            elif msg_id == NAT_RESPONSE:
+                with self._cond:
+                    pend = self._pending_bitstream
+                    if (pend is not None and len(payload) >= 4
+                            and _I32.unpack_from(payload, 0)[0] == 0):
+                        self.version = pend
+                        self._pending_bitstream = None
+                    self._replies.append((msg_id, bytes(payload)))
+                    self._cond.notify_all()
+            elif msg_id in (NAT_MODELDEF, NAT_UNRECOGNIZED_REQUEST,
                             NAT_MESSAGESTRING):
                 with self._cond:
                     self._replies.append((msg_id, bytes(payload)))
