@@ -22,6 +22,7 @@ The tracking framework (2.26) is built by :func:`tracking_plant`.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -175,9 +176,13 @@ def _duan_yu_constraints(pl: GeneralizedPlant, X, Y, g, eps):
 
 
 def _solve(prob: cp.Problem) -> None:
+    """Solve with Clarabel, falling back to SCS; "optimal_inaccurate" is accepted because every
+    bound we return is re-verified numerically (:func:`_verified_gamma`) and certified."""
     for solver in ("CLARABEL", "SCS"):
         try:
-            prob.solve(solver=solver)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=solver)
         except cp.error.SolverError:
             continue
         if prob.status in ("optimal", "optimal_inaccurate"):
@@ -219,7 +224,30 @@ def _f_step(pl: GeneralizedPlant, P: np.ndarray, eps: float):
                  [Ccl, Dcl, -g * np.eye(nz)]])
     prob = cp.Problem(cp.Minimize(g), [_lmi_margin(0.5 * (M + M.T), eps)])
     _solve(prob)
-    return np.asarray(F.value), float(g.value)
+    Fv = np.asarray(F.value)
+    return Fv, _verified_gamma(pl, Fv, P, float(g.value))
+
+
+def _brl_matrix(Acl, Bcl, Ccl, Dcl, P, g) -> np.ndarray:
+    nw, nz = Bcl.shape[1], Ccl.shape[0]
+    return np.block([[Acl.T @ P + P @ Acl, P @ Bcl, Ccl.T],
+                     [Bcl.T @ P, -g * np.eye(nw), Dcl.T],
+                     [Ccl, Dcl, -g * np.eye(nz)]])
+
+
+def _verified_gamma(pl: GeneralizedPlant, F: np.ndarray, P: np.ndarray, g: float) -> float:
+    """Smallest tried gamma >= g for which the bounded-real matrix with this P is numerically
+    negative definite (and P > 0): a bound that does not rely on the solver's tolerances."""
+    Acl, Bcl, Ccl, Dcl = closed_loop(pl, F)
+    P = 0.5 * (P + P.T)
+    if np.min(np.linalg.eigvalsh(P)) <= 0:
+        raise RuntimeError("the Lyapunov matrix from the SDP is not positive definite")
+    for k in range(60):
+        gk = g * (1 + 1e-9 * 2.0 ** k)
+        M = _brl_matrix(Acl, Bcl, Ccl, Dcl, P, gk)
+        if np.max(np.linalg.eigvalsh(0.5 * (M + M.T))) < 0:
+            return float(gk)
+    raise RuntimeError(f"bounded-real LMI not verified near gamma {g:.6g}")
 
 
 def _p_step(pl: GeneralizedPlant, F: np.ndarray, eps: float):
@@ -234,7 +262,8 @@ def _p_step(pl: GeneralizedPlant, F: np.ndarray, eps: float):
                  [Ccl, Dcl, -g * np.eye(nz)]])
     prob = cp.Problem(cp.Minimize(g), [P >> eps * np.eye(n), _lmi_margin(0.5 * (M + M.T), eps)])
     _solve(prob)
-    return np.asarray(P.value), float(g.value)
+    Pv = np.asarray(P.value)
+    return Pv, _verified_gamma(pl, F, Pv, float(g.value))
 
 
 def hinf_static_output_feedback(plant: GeneralizedPlant, gamma_slack: float = 1.05,
@@ -290,7 +319,10 @@ def hinf_static_output_feedback(plant: GeneralizedPlant, gamma_slack: float = 1.
             best_F, best_g = F, g_lmi
         else:
             break
-        P, _ = _p_step(pl, F, eps)
+        try:
+            P, _ = _p_step(pl, F, eps)
+        except RuntimeError:
+            break
     if best_F is None:
         raise RuntimeError(f"no stabilizing static output feedback found at gamma {g_fix:.4g} "
                            f"(coupling residual ||P1 P2 - I|| = {resid:.2e})")
