@@ -147,15 +147,52 @@ def plain_sleep_baseline(rate_hz: float, duration_s: float) -> dict:
             "drift_after_run_ms": float(lat[-1] * 1e3)}
 
 
+def clock_gap_probe(cpu: int, realtime: bool, spin_s: float = 0.5, repeats: int = 3) -> dict:
+    """How often this machine takes the CPU away from a thread that does nothing but read the
+    clock (SCHED_FIFO, pinned). Runs of ``spin_s`` with pauses between them stay far below the
+    kernel's real-time throttling budget (950 ms per s), so what it sees is the hypervisor or
+    interrupts, the floor under any loop's jitter."""
+    saved = (os.sched_getscheduler(0), os.sched_getparam(0), os.sched_getaffinity(0))
+    gaps = []
+    total = 0.0
+    try:
+        os.sched_setaffinity(0, {cpu})
+        if realtime:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(80))
+        clock = time.perf_counter_ns
+        for _ in range(repeats):
+            end = clock() + int(spin_s * 1e9)
+            last = clock()
+            while last < end:
+                now = clock()
+                if now - last > 20_000:
+                    gaps.append(now - last)
+                last = now
+            total += spin_s
+            time.sleep(0.5)
+    finally:
+        os.sched_setscheduler(0, saved[0], saved[1])
+        os.sched_setaffinity(0, saved[2])
+    g = np.asarray(gaps, dtype=float) / 1e3
+    return {"bench": "clock_gap_probe", "mode": "spin_read_clock", "duration_s": total,
+            "cpu": cpu, "realtime": realtime,
+            "gaps_over_20us_per_s": len(g) / total,
+            "gaps_over_50us_per_s": float((g > 50).sum() / total),
+            "stolen_time_percent": float(g.sum() / 1e4 / total) if g.size else 0.0,
+            "max_gap_us": float(g.max()) if g.size else 0.0}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=30.0, help="seconds per rate (default 30)")
-    ap.add_argument("--rates", type=float, nargs="+", default=[500.0, 1000.0])
+    ap.add_argument("--rates", type=float, nargs="*", default=[500.0, 1000.0])
     ap.add_argument("--no-realtime", action="store_true", help="do not use SCHED_FIFO")
     ap.add_argument("--cpu", type=int, default=None, help="CPU for the loop (default: last)")
     ap.add_argument("--spin-us", type=float, default=300.0, help="spin before each deadline")
     ap.add_argument("--log", action="store_true", help="also log every cycle to MCAP")
     ap.add_argument("--baseline", action="store_true", help="add a plain-sleep loop at 1 kHz")
+    ap.add_argument("--probe", action="store_true",
+                    help="add a clock-gap probe of the machine (3 x 0.5 s of spinning)")
     args = ap.parse_args(argv)
     cpu = args.cpu if args.cpu is not None else max(os.sched_getaffinity(0))
     realtime = not args.no_realtime
@@ -169,8 +206,13 @@ def main(argv: list[str] | None = None) -> int:
             print("bench_loop: SCHED_FIFO not permitted; running without real-time priority",
                   file=sys.stderr)
             realtime = False
-    proc, info = start_sim_devices(cpu)
     records = []
+    if args.probe:
+        records.append(clock_gap_probe(cpu, realtime))
+    if not args.rates and not args.baseline:
+        print(json.dumps(records, indent=1))
+        return 0
+    proc, info = start_sim_devices(cpu)
     try:
         with tempfile.TemporaryDirectory() as tmp:
             for rate in args.rates:
