@@ -163,6 +163,11 @@ def _loop_analysis(model: ManipulatorModel, sof_res) -> list[dict]:
     return rows
 
 
+def _matrix_text(M: np.ndarray) -> str:
+    return np.array2string(M, precision=4, separator=",", max_line_width=10_000).replace(
+        " ", "").replace("\n", "")
+
+
 def _lmi_rows(model: ManipulatorModel, sof_res, pi_res) -> list[dict]:
     from softarm.synthesis import output_feedback as of
 
@@ -172,8 +177,7 @@ def _lmi_rows(model: ManipulatorModel, sof_res, pi_res) -> list[dict]:
              "gamma_lmi": sof_res.gamma_lmi, "gamma_certified": sof_res.gamma_certified,
              "gamma_dynamic_lower_bound": sof_res.gamma_dynamic_lower_bound,
              "coupling_residual": sof_res.coupling_residual,
-             "k_hinf_ours": np.array2string(-sof_res.F, precision=4, separator=",",
-                                            max_line_width=10_000).replace(" ", ""),
+             "k_hinf_ours": _matrix_text(-sof_res.F),
              "printed_k_hinf_certified_norm": of.certified_norm(plant, -K),
              "certified_below_lmi_bound": bool(sof_res.gamma_certified
                                                <= sof_res.gamma_lmi * (1 + 1e-6))},
@@ -181,8 +185,7 @@ def _lmi_rows(model: ManipulatorModel, sof_res, pi_res) -> list[dict]:
              "gamma_lmi": pi_res.gamma_lmi, "gamma_certified": pi_res.gamma_certified,
              "gamma_dynamic_lower_bound": pi_res.gamma_dynamic_lower_bound,
              "coupling_residual": pi_res.coupling_residual,
-             "k_hinf_ours": np.array2string(pi_res.F, precision=4, separator=",",
-                                            max_line_width=10_000).replace(" ", ""),
+             "k_hinf_ours": _matrix_text(pi_res.F),
              "certified_below_lmi_bound": bool(pi_res.gamma_certified
                                                <= pi_res.gamma_lmi * (1 + 1e-6))}]
 
