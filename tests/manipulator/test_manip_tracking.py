@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from softarm import metrics
 from softarm.manipulator import controllers, payload, signals, tracking
-from softarm.manipulator.model import printed_gains, printed_model_25mm
+from softarm.manipulator.model import model_9mm_borrowed, printed_gains, printed_model_25mm
 from softarm.reference import section
 from softarm.synthesis.observer import static_controller
 
@@ -75,7 +75,7 @@ def test_our_servo_beats_published_table_2_2(nd):
 
 
 def test_payload_no_slip_ellipse_displacement_is_four_alpha_per_cycle():
-    ctrl = controllers.servo(payload.model_9mm_borrowed())
+    ctrl = controllers.servo(model_9mm_borrowed())
     res = payload.transport(ctrl, "ellipse", period_s=60.0, cycles=2)
     a = signals.ellipse_parameters(9)[0]
     # each pair carries the plate over its upper half (x from -alpha to +alpha): 4 alpha / cycle

@@ -25,7 +25,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from softarm.manipulator import signals
 from softarm.manipulator.model import ManipulatorModel, model_9mm_borrowed
 from softarm.manipulator.tracking import track
 from softarm.synthesis.observer import LTIController
@@ -143,4 +142,4 @@ def table_2_4_rows() -> list[dict]:
 
 
 __all__ = ["ContactParams", "TransportResult", "apparent_weight_n", "plate_height",
-           "plate_velocity", "signals", "table_2_4_rows", "transport"]
+           "plate_velocity", "table_2_4_rows", "transport"]

@@ -273,7 +273,7 @@ def fit_report(model: DiscreteModel, record: IORecord, estimate_x0: bool = True)
     """
     x0 = np.zeros(model.order)
     if estimate_x0:
-        _, _, x0 = _fit_x0_only(model, record)
+        x0 = _fit_x0_only(model, record)
     ys = model.simulate(record.u, x0)
     return {"fit_percent": metrics.fit_percent(ys, record.y),
             "nmae_percent": metrics.nmae_percent(ys, record.y),
@@ -281,14 +281,14 @@ def fit_report(model: DiscreteModel, record: IORecord, estimate_x0: bool = True)
             "y_sim": ys}
 
 
-def _fit_x0_only(model: DiscreteModel, record: IORecord):
+def _fit_x0_only(model: DiscreteModel, record: IORecord) -> np.ndarray:
+    """Least-squares initial state (n,) of ``model`` on ``record`` with its input."""
     y0 = model.simulate(record.u, np.zeros(model.order))
     N = record.n_samples
     n = model.order
     Phi = np.stack([_free_response(model.A, model.C, np.eye(n)[:, k], N).ravel()
                     for k in range(n)], axis=1)
-    x0 = np.linalg.lstsq(Phi, (record.y - y0).ravel(), rcond=None)[0]
-    return None, None, x0
+    return np.linalg.lstsq(Phi, (record.y - y0).ravel(), rcond=None)[0]
 
 
 def select_order(estimation: IORecord, validation: IORecord, orders=range(1, 9),
