@@ -114,11 +114,22 @@ def test_fuzz_decoder_mutated_frames(wire, edits):
 @settings(max_examples=200, deadline=None)
 @given(st.binary(max_size=80))
 def test_fuzz_payload_parsers_raise_only_protocol_error(payload):
-    for parse in (bp.unpack_status, bp.unpack_set_outputs, bp.unpack_ready):
-        try:
-            parse(payload)
-        except bp.ProtocolError:
-            pass
+    # a payload that parses is exactly what the packer makes of the parsed values
+    try:
+        assert bp.pack_status(bp.unpack_status(payload)) == payload
+    except bp.ProtocolError:
+        pass
+    try:
+        assert bp.pack_ready(bp.unpack_ready(payload)) == payload
+    except bp.ProtocolError:
+        pass
+    try:
+        pwm, prs = bp.unpack_set_outputs(payload)
+    except bp.ProtocolError:
+        return
+    assert len(pwm) == 16 and len(payload) == 33 + 2 * len(prs)
+    if max(pwm + prs, default=0) <= 4095:
+        assert bp.pack_set_outputs(pwm, prs) == payload
 
 
 def test_fuzz_board_firmware_survives_random_frames(sim):

@@ -246,8 +246,15 @@ def _client_for_fuzz() -> nn.NatNetClient:
 @settings(max_examples=300, deadline=None)
 @given(st.binary(max_size=600), st.sampled_from(nn.SUPPORTED_VERSIONS))
 def test_fuzz_parse_random_bytes(data, version):
-    for parse in (lambda d: nn.parse_frame(d, version),
-                  lambda d: nn.parse_model_definitions(d, version), nn.parse_server_info):
+    try:
+        frame = nn.parse_frame(data, version)
+    except nn.NatNetParseError:
+        frame = None
+    if frame is not None:
+        # whatever was accepted re-encodes to a packet that decodes to the same bytes again
+        b1 = nn.pack_frame(frame, version)
+        assert nn.pack_frame(nn.parse_frame(b1, version), version) == b1
+    for parse in (lambda d: nn.parse_model_definitions(d, version), nn.parse_server_info):
         try:
             parse(data)
         except nn.NatNetParseError:
@@ -274,9 +281,12 @@ def test_fuzz_mutated_frames(k, version, edits, cut):
         raw[pos % len(raw)] = val
     raw = bytes(raw[: max(0, len(raw) - cut)])
     try:
-        nn.parse_frame(raw, version)
+        got = nn.parse_frame(raw, version)
     except nn.NatNetParseError:
-        pass
+        got = None
+    if got is not None:
+        b1 = nn.pack_frame(got, version)
+        assert nn.pack_frame(nn.parse_frame(b1, version), version) == b1
     c = _client_for_fuzz()
     c.version = version
     c._on_packet(nn.make_packet(nn.NAT_FRAMEOFDATA, raw))

@@ -67,6 +67,7 @@ _ASSET_MARKER = struct.Struct("<i3ffhf")  # 26 bytes
 _SUFFIX_3 = struct.Struct("<IIdQQQ")
 _PRECISION = struct.Struct("<II")
 _I16 = struct.Struct("<h")
+_U16 = struct.Struct("<H")
 _V3 = struct.Struct("<3f")
 
 FRAME_RECORDING = 0x01
@@ -413,7 +414,7 @@ def pack_frame(f: MocapFrame, version: tuple[int, int]) -> bytes:
                               f.stamp_transmit))
     if bc:
         out.append(_PRECISION.pack(f.precision_s, f.precision_frac))
-    out.append(_I16.pack(f.params))
+    out.append(_U16.pack(f.params & 0xFFFF))  # the i16 params word, as its 16 bits
     return b"".join(out)
 
 
