@@ -118,17 +118,22 @@ def _plot_result(res, met, path: str, title: str) -> None:
     other = [(i, h["gamma"]) for i, h in enumerate(res.history) if h["step"] not in "KP"]
     if hk:
         a.plot(*zip(*hk), "o-", ms=3, label="K-step (LMI bound)")
+    shift = (f" of A + {res.decay_rate_constraint:g} I" if res.decay_rate_constraint > 0
+             else "")
     if hp:
-        a.plot(*zip(*hp), "s-", ms=3, label="P-step (certified norm)")
+        a.plot(*zip(*hp), "s-", ms=3, label=f"P-step (certified norm{shift})")
     if other:
         a.plot(*zip(*other), ".-", ms=3, label="BFGS iterate (certified norm)")
+    if shift and hk:
+        a.set_title("(a) gamma per step (synthesis on the shifted plant)")
     a.axhline(res.gamma_certified, color="k", lw=0.8, ls="--",
-              label=f"final certified {res.gamma_certified:.4f}")
+              label=f"final certified (unshifted) {res.gamma_certified:.4f}")
     a.set_yscale("log")
     a.set_xlabel("half-step")
     a.set_ylabel("gamma")
     a.legend(fontsize=8)
-    a.set_title("(a) H-inf norm bound per step")
+    if not (shift and hk):
+        a.set_title("(a) H-inf norm bound per step")
     t, w = met["t"], met["w"]
     N = w.shape[1]
     for j in sorted({N // 4 - 1, N // 2 - 1, 3 * N // 4 - 1, N - 1}):

@@ -309,7 +309,7 @@ def _barrier_minimize(lmi: _KLMI, x0, c, lo, hi, gap_tol, stop_below=None, max_n
     steps = 0
     while True:
         # centering by damped Newton
-        for _ in range(200):
+        for _ in range(60):
             f, Lc = phi(x, t)
             Linv = sla.solve_triangular(Lc, np.eye(T), lower=True)
             W = Linv.T @ Linv
@@ -414,7 +414,11 @@ def k_step(plant: RegulatorPlant, P: np.ndarray, mask: np.ndarray, K0: np.ndarra
     lmi = _KLMI(F0, alpha, rows, cols, -e_gamma[None, :])
     dnorm = float(np.linalg.norm(D11, 2))
     g0, steps = None, 0
-    g = max(1.0, 2.0 * dnorm)
+    K_start = np.zeros_like(mask, dtype=float)
+    K_start[rows, cols] = k0
+    g_tight = lmi_gamma(plant, P, K_start, rtol=1e-3)
+    # start well inside: the gamma blocks get slack, so the barrier begins near its centre
+    g = 1.5 * g_tight if np.isfinite(g_tight) else max(1.0, 2.0 * dnorm)
     for _ in range(40):
         if _is_neg_def(lmi.value(k0, np.array([g]))):
             g0 = g
