@@ -126,18 +126,19 @@ class PressureRegulators:
     def set_pressures(self, p_pa) -> np.ndarray:
         """Send set-points (Pa) and return the measured pressures (Pa), shape (n_segments, 4)."""
         status = self.board.set_outputs(pressure_counts=self.setpoint_counts(p_pa))
-        return self._to_pa(status.pressure_adc)
+        return self.to_pa(status.pressure_adc)
 
     def measured(self) -> np.ndarray:
         """Last measured pressures (Pa), shape (n_segments, 4), from the board's last STATUS."""
         st = self.board.last_status
         adc = st.pressure_adc if st is not None else (0,) * self.n
-        return self._to_pa(adc)
+        return self.to_pa(adc)
 
     def vent(self) -> np.ndarray:
         """Drive every set-point to zero (vent). Returns measured pressures (Pa)."""
         return self.set_pressures(np.zeros(self.n))
 
-    def _to_pa(self, adc) -> np.ndarray:
+    def to_pa(self, adc) -> np.ndarray:
+        """ADC counts of a STATUS (n,) -> measured pressures (Pa), shape (n_segments, 4)."""
         p = adc_counts_to_pa(np.asarray(adc[: self.n]), self.full_scale_pa)
         return p.reshape(self.n_segments, self.CHAMBERS_PER_SEGMENT)

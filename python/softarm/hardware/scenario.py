@@ -280,7 +280,7 @@ def run_scenario(s: Scenario, *, out: str | os.PathLike | None = None,
             for st in board.poll():
                 logger.log("/board/status", {
                     "ack_seq": st.ack_seq, "result": st.result, "flags": st.flags,
-                    "pressure_pa": regs._to_pa(st.pressure_adc).reshape(-1),
+                    "pressure_pa": regs.to_pa(st.pressure_adc).reshape(-1),
                     "rx_bad": st.rx_bad, "rx_stale": st.rx_stale})
             board.check_timeout()
             if cell is not None:
