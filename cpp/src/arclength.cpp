@@ -109,8 +109,8 @@ bool ArcLength::residual(const double* x, double* r) {
   }
   // (3.7) with an applied tip load: n(L) = F_tip, m(L) = M_tip.
   Eigen::Map<Vec3> rn(r), rm(r + 3);
-  rn = (nL - f_tip) / f_c_;
-  rm = (mL - lam * ws_.tip.moment) / m_c_;
+  rn = (nL - f_tip - R * ws_.tip.follower_force) / f_c_;
+  rm = (mL - lam * ws_.tip.moment - R * ws_.tip.follower_moment) / m_c_;
   return true;
 }
 

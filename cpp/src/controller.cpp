@@ -1,2 +1,222 @@
-// Per-node controller terms (issue: decentralized inverse-dynamics tracking) are added here.
-#include "softarm/stepper.hpp"
+// Decentralized inverse-dynamics configuration tracking, (3.10)-(3.19); see controller.hpp.
+#include "softarm/controller.hpp"
+
+namespace softarm {
+
+void TrackingReference::resize(int nn) {
+  for (auto* a : {&v, &v_t, &v_tt, &u, &u_t, &u_tt}) a->assign(nn, Vec3::Zero());
+  for (auto& x : v) x = Vec3(0, 0, 1);
+}
+
+TrackingController::TrackingController(Simulator& sim, TrackingLaw law_, Feedforward ff)
+    : law(law_), feedforward(ff), sim_(sim), model_(sim.model()), ws_(sim.workspace()),
+      nn_(sim.model().n_nodes()) {
+  ref_.resize(nn_);
+  for (int j = 0; j < nn_; ++j) {
+    ref_.v[j] = model_.v_star(2 * j);
+    ref_.u[j] = model_.u_star(2 * j);
+  }
+  for (auto* a : {&v1, &p1, &v2, &p2, &active}) a->assign(nn_, 1.0);
+  for (auto* a : {&f_a, &l_a, &v_cmd, &u_cmd, &vt1_, &vt2_, &vtt1_, &ut1_, &ut2_, &utt1_, &rv1_,
+                  &rv2_, &rvt1_, &rvt2_, &rvtt1_, &ru1_, &ru2_, &rut1_, &rut2_, &rutt1_, &rv0_,
+                  &rvt0_, &rvtt0_, &ru0_, &rut0_, &rutt0_, &hvt0_, &hut0_, &nd_, &md_})
+    a->assign(nn_, Vec3::Zero());
+  rv0_ = ref_.v;
+  ru0_ = ref_.u;
+  sim.add_term(this);
+}
+
+double TrackingController::coef(const std::vector<double>& a, int k) const {
+  const int j = k / 2;
+  return (k % 2 == 0) ? a[j] : 0.5 * (a[j] + a[j + 1]);
+}
+
+void TrackingController::gains_at(int k, Vec3& km1, Vec3& kv1, Vec3& kp1, Vec3& km2, Vec3& kv2,
+                                  Vec3& kp2) const {
+  // (3.11): gains from the current section at point k (area updates included).
+  const SectionProps& s = ws_.sec[k];
+  const PointCache& c = ws_.cache[k];
+  km1 = Vec3::Constant(c.rho_a);
+  km2 = c.rho_j;
+  kv1 = coef(v1, k) * s.b_se;
+  kp1 = coef(p1, k) * s.k_se;
+  kv2 = coef(v2, k) * s.b_bt;
+  kp2 = coef(p2, k) * s.k_bt;
+}
+
+void TrackingController::closed_loop_gains(int j, double* kv6, double* kp6) const {
+  Vec3 km1, kv1, kp1, km2, kv2, kp2;
+  gains_at(2 * j, km1, kv1, kp1, km2, kv2, kp2);
+  for (int i = 0; i < 3; ++i) {  // (3.19): Hadamard division by K_m
+    kv6[i] = kv1[i] / km1[i];
+    kp6[i] = kp1[i] / km1[i];
+    kv6[3 + i] = kv2[i] / km2[i];
+    kp6[3 + i] = kp2[i] / km2[i];
+  }
+}
+
+void TrackingController::shift_history() {
+  // The step solved last was committed: its values become history (BDF (3.3) applied to v_t,
+  // and to the reference samples).
+  for (int j = 0; j < nn_; ++j) {
+    vt2_[j] = vt1_[j];
+    ut2_[j] = ut1_[j];
+    vt1_[j] = ws_.vt[j];
+    ut1_[j] = ws_.ut[j];
+    vtt1_[j] = c0_pending_ * ws_.vt[j] + hvt0_[j];
+    utt1_[j] = c0_pending_ * ws_.ut[j] + hut0_[j];
+    rv2_[j] = rv1_[j];
+    ru2_[j] = ru1_[j];
+    rv1_[j] = rv0_[j];
+    ru1_[j] = ru0_[j];
+    rvt2_[j] = rvt1_[j];
+    rut2_[j] = rut1_[j];
+    rvt1_[j] = rvt0_[j];
+    rut1_[j] = rut0_[j];
+    rvtt1_[j] = rvtt0_[j];
+    rutt1_[j] = rutt0_[j];
+  }
+}
+
+void TrackingController::prepare_static() {
+  static_mode_ = true;
+  compute_targets(false);
+}
+
+void TrackingController::begin_step(double, double) {
+  static_mode_ = false;
+  const long s = ws_.steps_since_rest;
+  if (s == 0) {
+    // From rest: rod and reference at rest before the first step (histories of the time
+    // derivatives zero; the reference sample before it is the last one used, e.g. the one of a
+    // static solve at the reference).
+    for (int j = 0; j < nn_; ++j) {
+      vt1_[j] = vt2_[j] = vtt1_[j] = ut1_[j] = ut2_[j] = utt1_[j] = Vec3::Zero();
+      rvt1_[j] = rvt2_[j] = rvtt1_[j] = rut1_[j] = rut2_[j] = rutt1_[j] = Vec3::Zero();
+      rv1_[j] = rv2_[j] = have_pending_ ? rv0_[j] : ref_.v[j];
+      ru1_[j] = ru2_[j] = have_pending_ ? ru0_[j] : ref_.u[j];
+    }
+  } else if (s == seen_steps_ + 1) {
+    shift_history();
+  }  // else: the same step again after a failed solve, histories unchanged
+  seen_steps_ = s;
+  compute_targets(true);
+}
+
+void TrackingController::compute_targets(bool dynamic) {
+  const double c0 = dynamic ? ws_.c0 : 0.0, c1 = dynamic ? ws_.c1 : 0.0;
+  const double c2 = dynamic ? ws_.c2 : 0.0, d1 = dynamic ? ws_.d1 : 0.0;
+  const bool bdf = feedforward == Feedforward::Bdf;
+  for (int j = 0; j < nn_; ++j) {
+    const int k = 2 * j;
+    rv0_[j] = ref_.v[j];
+    ru0_[j] = ref_.u[j];
+    if (!dynamic) {
+      rvt0_[j] = rvtt0_[j] = rut0_[j] = rutt0_[j] = Vec3::Zero();
+    } else if (bdf) {
+      // (3.3) applied to the reference samples: the feedforward the time discretization sees.
+      rvt0_[j] = c0 * rv0_[j] + c1 * rv1_[j] + c2 * rv2_[j] + d1 * rvt1_[j];
+      rut0_[j] = c0 * ru0_[j] + c1 * ru1_[j] + c2 * ru2_[j] + d1 * rut1_[j];
+      rvtt0_[j] = c0 * rvt0_[j] + c1 * rvt1_[j] + c2 * rvt2_[j] + d1 * rvtt1_[j];
+      rutt0_[j] = c0 * rut0_[j] + c1 * rut1_[j] + c2 * rut2_[j] + d1 * rutt1_[j];
+    } else {
+      rvt0_[j] = ref_.v_t[j];
+      rvtt0_[j] = ref_.v_tt[j];
+      rut0_[j] = ref_.u_t[j];
+      rutt0_[j] = ref_.u_tt[j];
+    }
+    // History part of v_tt = c0 v_t + (c1 v_t^{i-1} + c2 v_t^{i-2} + d1 v_tt^{i-1}), (3.3).
+    hvt0_[j] = c1 * vt1_[j] + c2 * vt2_[j] + d1 * vtt1_[j];
+    hut0_[j] = c1 * ut1_[j] + c2 * ut2_[j] + d1 * utt1_[j];
+    if (law != TrackingLaw::InverseDynamics) continue;
+
+    Vec3 km1, kv1, kp1, km2, kv2, kp2;
+    gains_at(k, km1, kv1, kp1, km2, kv2, kp2);
+    const SectionProps& sec = ws_.sec[k];
+    const Vec3 vs = model_.v_star(k), us = model_.u_star(k);
+    const Vec3 hv = dynamic ? ws_.hv[j] : Vec3::Zero();
+    const Vec3 hu = dynamic ? ws_.hu[j] : Vec3::Zero();
+    for (int i = 0; i < 3; ++i) {
+      // (3.17) with v_t = c0 x + hv, v_tt = c0^2 x + c0 hv + hvt, x = v - v*, solved for x.
+      const double den_v = km1[i] * c0 * c0 + kv1[i] * c0 + kp1[i];
+      const double xv = (km1[i] * (rvtt0_[j][i] - c0 * hv[i] - hvt0_[j][i]) +
+                         kv1[i] * (rvt0_[j][i] - hv[i]) + kp1[i] * (rv0_[j][i] - vs[i])) / den_v;
+      const double den_u = km2[i] * c0 * c0 + kv2[i] * c0 + kp2[i];
+      const double xu = (km2[i] * (rutt0_[j][i] - c0 * hu[i] - hut0_[j][i]) +
+                         kv2[i] * (rut0_[j][i] - hu[i]) + kp2[i] * (ru0_[j][i] - us[i])) / den_u;
+      v_cmd[j][i] = vs[i] + xv;
+      u_cmd[j][i] = us[i] + xu;
+      // Local internal wrench of (3.8) at the commanded strains.
+      nd_[j][i] = sec.k_se[i] * xv + sec.b_se[i] * (c0 * xv + hv[i]);
+      md_[j][i] = sec.k_bt[i] * xu + sec.b_bt[i] * (c0 * xu + hu[i]);
+    }
+  }
+  c0_pending_ = c0;
+  have_pending_ = true;
+  // The distal actuator holds the tip wrench of the commanded strains (follower, local frame).
+  const bool tip_on = law == TrackingLaw::InverseDynamics && active[nn_ - 1] > 0.5;
+  ws_.tip.follower_force = tip_on ? nd_[nn_ - 1] : Vec3::Zero();
+  ws_.tip.follower_moment = tip_on ? md_[nn_ - 1] : Vec3::Zero();
+}
+
+void TrackingController::add(const PointKinematics& pk, const Vec3& f_known, const Vec3& l_known,
+                             int record_node, Vec3& f, Vec3& l) {
+  const int k = pk.point;
+  const int j = k / 2;
+  const bool mid = (k % 2 == 1);
+  const bool on = mid ? (active[j] > 0.5 && active[j + 1] > 0.5) : active[j] > 0.5;
+  if (!on) {
+    if (record_node >= 0) {
+      f_a[record_node].setZero();
+      l_a[record_node].setZero();
+      if (record_node == nn_ - 1) tip_force.setZero(), tip_moment.setZero();
+    }
+    return;
+  }
+  const Mat3& R = *pk.R;
+  Vec3 fa, la;
+  if (law == TrackingLaw::Literal) {
+    auto at = [&](const std::vector<Vec3>& a) -> Vec3 { return mid ? Vec3(0.5 * (a[j] + a[j + 1])) : a[j]; };
+    Vec3 km1, kv1, kp1, km2, kv2, kp2;
+    gains_at(k, km1, kv1, kp1, km2, kv2, kp2);
+    // (3.10) as printed: f_a = R [K_m1 vbar_tt + K_v1 (vbar_t - v_t) + K_p1 (vbar - v)] - f_l - f_e
+    fa = R * (km1.cwiseProduct(at(rvtt0_)) + kv1.cwiseProduct(at(rvt0_) - pk.vt) +
+              kp1.cwiseProduct(at(rv0_) - pk.v)) - f_known;
+    la = R * (km2.cwiseProduct(at(rutt0_)) + kv2.cwiseProduct(at(rut0_) - pk.ut) +
+              kp2.cwiseProduct(at(ru0_) - pk.u)) - l_known;
+  } else {
+    // Interval whose piecewise-linear N^d, M^d this RK4 stage belongs to: the first stage of
+    // interval j is the node evaluation of node j (record_node >= 0); the last stage of
+    // interval j - 1 is node j with record_node = -1.
+    const int N = nn_ - 1;
+    const int iv = mid ? j : ((record_node >= 0 && j < N) ? j : j - 1);
+    const double inv_ds = 1.0 / model_.ds();
+    const Vec3 nds = (nd_[iv + 1] - nd_[iv]) * inv_ds, mds = (md_[iv + 1] - md_[iv]) * inv_ds;
+    const Vec3 nd = mid ? Vec3(0.5 * (nd_[j] + nd_[j + 1])) : nd_[j];
+    const Vec3 md = mid ? Vec3(0.5 * (md_[j] + md_[j + 1])) : md_[j];
+    const PointCache& c = ws_.cache[k];
+    const SectionProps& s = ws_.sec[k];
+    // Current internal force from (3.8) inverted: R^T n = K_se (v - v*) + B_se v_t.
+    const Vec3 n = R * (s.k_se.cwiseProduct(pk.v - c.vstar) + s.b_se.cwiseProduct(pk.vt));
+    const Vec3 ps = R * pk.v;
+    // (3.1) solved for the load that gives n = R N^d, m = R M^d (closed loop (3.17)).
+    const Vec3 f_tot = R * (c.rho_a * (pk.w.cross(pk.q) + pk.qt) - pk.u.cross(nd) - nds);
+    const Vec3 jw = c.rho_j.cwiseProduct(pk.w);
+    const Vec3 l_tot = R * (pk.w.cross(jw) + c.rho_j.cwiseProduct(pk.wt) - pk.u.cross(md) - mds) -
+                       ps.cross(n);
+    fa = f_tot - f_known;  // (3.10): compensation of the known loads f_l + f_e
+    la = l_tot - l_known;
+    if (record_node == N) {
+      tip_force = R * nd_[N];
+      tip_moment = R * md_[N];
+    }
+  }
+  f += fa;
+  l += la;
+  if (record_node >= 0) {
+    f_a[record_node] = fa;
+    l_a[record_node] = la;
+  }
+}
+
+}  // namespace softarm

@@ -17,6 +17,9 @@ struct TipLoad {
   Vec3 force = Vec3::Zero();    // [N], global frame
   Vec3 moment = Vec3::Zero();   // [N m], global frame
   double mass = 0.0;            // point mass at the tip [kg]
+  // Follower wrench in the tip's local frame (e.g. a distal actuator): adds R(L) F, R(L) M.
+  Vec3 follower_force = Vec3::Zero();   // [N], local frame at s = L
+  Vec3 follower_moment = Vec3::Zero();  // [N m], local frame at s = L
 };
 
 // Local kinematics at one evaluation point, handed to NodeTerm::add.

@@ -1,0 +1,95 @@
+// Decentralized inverse-dynamics configuration tracking (Section 3.1.2, (3.10)-(3.21), Alg. 4).
+//
+// One NodeTerm evaluated at every RK4 stage of the arc-length integration. Two realizations:
+//
+//  * TrackingLaw::Literal -- (3.10) exactly as printed: the bracket
+//      K_m1 vbar_tt + K_v1 (vbar_t - v_t) + K_p1 (vbar - v)
+//    is applied as a distributed force (and likewise the moment), minus the known loads.
+//
+//  * TrackingLaw::InverseDynamics -- the closed loop (3.17) enforced through the rod model:
+//    per node the commanded strains v^d, u^d solve the BDF-discretized (3.17)
+//      K_m1 (vbar_tt - v_tt) + K_v1 (vbar_t - v_t) + K_p1 (vbar - v) = 0
+//    for the new step, and the actuator loads are those that make the internal wrench equal
+//    the wrench of (3.8) at v^d, u^d: with N^d = K_se (v^d - v*) + B_se v^d_t (local frame),
+//      f = R rho A (w^ q + q_t) - R (u^ N^d + N^d_s),                         from (3.1)
+//      l = R rho (w^ J w + J w_t) - p_s^ n - R (u^ M^d + M^d_s),
+//    plus the tip wrench n(L) = R N^d(L), m(L) = R M^d(L) (a follower load of the distal
+//    actuator). The tracking error then obeys the BDF-discretized (3.18) node by node.
+//
+// Gains (3.11) are evaluated from each point's current section (decentralized):
+//   K_m1 = rho A, K_m2 = rho diag(J), K_v1 = v1 B_se, K_p1 = p1 K_se, K_v2 = v2 B_bt,
+//   K_p2 = p2 K_bt.
+// All per-node arrays have N + 1 entries; midpoint values are averages of the two nodes.
+#pragma once
+#include <vector>
+
+#include "softarm/stepper.hpp"
+
+namespace softarm {
+
+enum class TrackingLaw { Literal, InverseDynamics };
+enum class Feedforward { Analytic, Bdf };
+
+// Reference configuration at the nodes for the step being solved (local frame).
+struct TrackingReference {
+  std::vector<Vec3> v, v_t, v_tt;  // vbar [-], [1/s], [1/s^2]
+  std::vector<Vec3> u, u_t, u_tt;  // ubar [1/m], [1/(m s)], [1/(m s^2)]
+  void resize(int nn);
+};
+
+class TrackingController : public NodeTerm {
+ public:
+  // The simulator must outlive the controller; the controller registers itself with add_term.
+  TrackingController(Simulator& sim, TrackingLaw law = TrackingLaw::InverseDynamics,
+                     Feedforward ff = Feedforward::Bdf);
+
+  // --- inputs the caller may change between steps -------------------------------------
+  TrackingReference& reference() { return ref_; }  // fill before each step
+  // Per-node gain coefficients of (3.11) (default 1) and the actuation mask (1 on, 0 off).
+  std::vector<double> v1, p1, v2, p2, active;
+  TrackingLaw law;
+  Feedforward feedforward;  // InverseDynamics only: vbar_t, vbar_tt by the BDF of the samples
+
+  // Prepare for a static solve at the current reference (c0 = 0: v^d = vbar, u^d = ubar).
+  void prepare_static();
+
+  // --- NodeTerm -------------------------------------------------------------------------
+  void begin_step(double t, double c0) override;
+  void add(const PointKinematics& k, const Vec3& f_known, const Vec3& l_known, int record_node,
+           Vec3& f, Vec3& l) override;
+
+  // --- outputs of the last solve, per node ---------------------------------------------
+  std::vector<Vec3> f_a, l_a;           // applied actuator force [N/m] and moment [N m/m], global
+  Vec3 tip_force = Vec3::Zero();        // distal actuator's tip force [N], global (InverseDynamics)
+  Vec3 tip_moment = Vec3::Zero();       // and moment [N m]
+  std::vector<Vec3> v_cmd, u_cmd;       // commanded strains v^d, u^d of the last step (InverseDynamics)
+
+  // Closed-loop coefficients of (3.19) at node j: K'_v = K_v / K_m, K'_p = K_p / K_m
+  // (first three entries strains v, last three curvatures u).
+  void closed_loop_gains(int j, double* kv6, double* kp6) const;
+  // Gains (3.11) at evaluation point k (diagonals): km1, kv1, kp1, km2, kv2, kp2.
+  void gains_at(int k, Vec3& km1, Vec3& kv1, Vec3& kp1, Vec3& km2, Vec3& kv2, Vec3& kp2) const;
+
+ private:
+  double coef(const std::vector<double>& a, int k) const;
+  void compute_targets(bool dynamic);
+  void shift_history();
+
+  Simulator& sim_;
+  const RodModel& model_;
+  Workspace& ws_;
+  int nn_;
+  TrackingReference ref_;
+  // Histories for the BDF of v_t (to form v_tt) and of the reference samples.
+  std::vector<Vec3> vt1_, vt2_, vtt1_, ut1_, ut2_, utt1_;
+  std::vector<Vec3> rv1_, rv2_, rvt1_, rvt2_, rvtt1_, ru1_, ru2_, rut1_, rut2_, rutt1_;
+  // Values of the step being solved (become history when it is committed).
+  std::vector<Vec3> rv0_, rvt0_, rvtt0_, ru0_, rut0_, rutt0_, hvt0_, hut0_;
+  double c0_pending_ = 0.0;
+  std::vector<Vec3> nd_, md_;  // N^d, M^d at the nodes, local frame
+  long seen_steps_ = -1;
+  bool have_pending_ = false;
+  bool static_mode_ = false;
+};
+
+}  // namespace softarm
