@@ -79,12 +79,15 @@ void TrackingController::shift_history() {
 }
 
 void TrackingController::prepare_static() {
+  // The targets are formed at the first evaluation of the static solve, once the simulator has
+  // refreshed the sections (area changes) and caches.
   static_mode_ = true;
-  compute_targets(false);
+  targets_ready_ = false;
 }
 
 void TrackingController::begin_step(double, double) {
   static_mode_ = false;
+  targets_ready_ = true;
   const long s = ws_.steps_since_rest;
   if (s == 0) {
     // From rest: rod and reference at rest before the first step (histories of the time
@@ -161,6 +164,14 @@ void TrackingController::compute_targets(bool dynamic) {
 
 void TrackingController::add(const PointKinematics& pk, const Vec3& f_known, const Vec3& l_known,
                              int record_node, Vec3& f, Vec3& l) {
+  if (ws_.c0 == 0.0 && !static_mode_) {  // a static solve without prepare_static()
+    static_mode_ = true;
+    targets_ready_ = false;
+  }
+  if (!targets_ready_) {
+    compute_targets(false);
+    targets_ready_ = true;
+  }
   const int k = pk.point;
   const int j = k / 2;
   const bool mid = (k % 2 == 1);

@@ -102,3 +102,20 @@ def euclidean_nmae_percent(actual, reference) -> float:
     y, r = _pair(actual, reference)
     diag = float(np.linalg.norm(_range(r, None)))
     return 100.0 * euclidean_mae(y, r) / diag
+
+
+def node_nrmse_percent(actual, reference, rel_range_floor: float = 1e-9) -> float:
+    """The dissertation's "average NRMSE over all spatial nodes" (Section 3.1.3), in percent.
+
+    ``actual``, ``reference``: arrays (T, N+1) of one component per node over time. Per node the
+    RMSE over time is divided by the range (max - min) of that node's reference; the result is
+    averaged over nodes. Nodes whose reference range is below ``rel_range_floor`` times the
+    largest node range (e.g. the clamped base node, where the reference is identically zero)
+    have no meaningful normalization and are left out of the average.
+    """
+    y, r = _pair(actual, reference)
+    rng = r.max(axis=0) - r.min(axis=0)
+    keep = rng > rel_range_floor * max(float(rng.max()), 0.0)
+    if not np.any(keep):
+        raise ValueError("reference has zero range at every node; NRMSE is undefined")
+    return float(100.0 * np.mean(rmse(y[:, keep], r[:, keep]) / rng[keep]))

@@ -90,6 +90,7 @@ class TrackingController : public NodeTerm {
   long seen_steps_ = -1;
   bool have_pending_ = false;
   bool static_mode_ = false;
+  bool targets_ready_ = false;
 };
 
 }  // namespace softarm
