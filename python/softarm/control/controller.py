@@ -175,9 +175,14 @@ class TrackingController:
             self._apply(self.sim.time)
             self._c.prepare_static()
             self.sim.solve_static()
-        else:
-            t = self.sim.time
-            self.sim.core.reset(t)
+        else:  # the undeformed rod: reset with the actuation switched off
+            self._apply(self.sim.time)  # the reference before the first step (no jump)
+            mask = self.active
+            self._c.active = np.zeros(self.n_nodes)
+            try:
+                self.sim.core.reset(self.sim.time)
+            finally:
+                self._c.active = mask
 
     def step(self) -> ReferenceSample:
         """Advance one step of dt tracking the reference at the new time; returns that sample.
@@ -191,7 +196,7 @@ class TrackingController:
         the initial state is recorded too)."""
         import time as _time
 
-        n_steps = int(round(duration / self.sim.dt))
+        n_steps = round(duration / self.sim.dt)
         if n_steps < 0 or every < 1:
             raise ValueError("duration must be >= 0 and every >= 1")
         rec: dict[str, list] = {k: [] for k in ("t", "v", "u", "v_ref", "u_ref", "f_a", "l_a", "p",

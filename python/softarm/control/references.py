@@ -19,13 +19,22 @@ offending input.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
-__all__ = ["ReferenceSample", "Reference", "FunctionReference", "ArrayReference", "bending",
-           "torsion", "shear", "extension", "constant"]
+__all__ = [
+    "ArrayReference",
+    "FunctionReference",
+    "Reference",
+    "ReferenceSample",
+    "bending",
+    "constant",
+    "extension",
+    "shear",
+    "torsion",
+]
 
 OMEGA_SLOW = 2.0 * np.pi / 120.0  # [rad/s] of (3.23)-(3.25), (3.28) (Errata E6)
 
@@ -131,7 +140,7 @@ def bending(s, length: float, amplitude_scale: float = 1.0, omega: float = OMEGA
             u[:, i] = amplitude_scale * amp * shape * f
             ut[:, i] = amplitude_scale * amp * shape * ft
             utt[:, i] = amplitude_scale * amp * shape * ftt
-        return dict(v=_straight(nn), v_t=_zeros(nn), v_tt=_zeros(nn), u=u, u_t=ut, u_tt=utt)
+        return {"v": _straight(nn), "v_t": _zeros(nn), "v_tt": _zeros(nn), "u": u, "u_t": ut, "u_tt": utt}
 
     return _Analytic(s, fn)
 
@@ -147,7 +156,7 @@ def torsion(s, length: float, amplitude_scale: float = 1.0, omega: float = OMEGA
         u[:, 2] = g * np.cos(omega * t)
         ut[:, 2] = -g * omega * np.sin(omega * t)
         utt[:, 2] = -g * omega**2 * np.cos(omega * t)
-        return dict(v=_straight(nn), v_t=_zeros(nn), v_tt=_zeros(nn), u=u, u_t=ut, u_tt=utt)
+        return {"v": _straight(nn), "v_t": _zeros(nn), "v_tt": _zeros(nn), "u": u, "u_t": ut, "u_tt": utt}
 
     return _Analytic(s, fn)
 
@@ -175,8 +184,8 @@ def shear(s, length: float, amplitude: float = 4.0, c: float = 1.0 / (2.0 * np.p
             vt[:, i] = amplitude * omega * np.cos(ph)
             vtt[:, i] = -amplitude * omega**2 * np.sin(ph)
         area = 1.0 / np.linalg.norm(v, axis=1)  # E5: A = A0 / |v|
-        return dict(v=v, v_t=vt, v_tt=vtt, u=_zeros(nn), u_t=_zeros(nn), u_tt=_zeros(nn),
-                    area_ratio=area)
+        return {"v": v, "v_t": vt, "v_tt": vtt, "u": _zeros(nn), "u_t": _zeros(nn), "u_tt": _zeros(nn),
+                    "area_ratio": area}
 
     ref = _Analytic(s, fn)
     ref.omega = omega
@@ -196,8 +205,8 @@ def extension(s, mean: float = 0.75, amplitude: float = 0.25, omega: float = OME
         v[:, 2] = mean + amplitude * np.cos(omega * t)
         vt[:, 2] = -amplitude * omega * np.sin(omega * t)
         vtt[:, 2] = -amplitude * omega**2 * np.cos(omega * t)
-        return dict(v=v, v_t=vt, v_tt=vtt, u=_zeros(nn), u_t=_zeros(nn), u_tt=_zeros(nn),
-                    area_ratio=1.0 / v[:, 2])
+        return {"v": v, "v_t": vt, "v_tt": vtt, "u": _zeros(nn), "u_t": _zeros(nn), "u_tt": _zeros(nn),
+                    "area_ratio": 1.0 / v[:, 2]}
 
     return _Analytic(s, fn)
 
@@ -210,8 +219,8 @@ def constant(s, v=None, u=None) -> Reference:
     uu = _zeros(nn) if u is None else np.broadcast_to(np.asarray(u, dtype=float), (nn, 3)).copy()
     _check_rows("v", vv, nn)
     _check_rows("u", uu, nn)
-    return _Analytic(s, lambda t, s_: dict(v=vv, v_t=_zeros(nn), v_tt=_zeros(nn), u=uu,
-                                           u_t=_zeros(nn), u_tt=_zeros(nn)))
+    return _Analytic(s, lambda t, s_: {"v": vv, "v_t": _zeros(nn), "v_tt": _zeros(nn), "u": uu,
+                                           "u_t": _zeros(nn), "u_tt": _zeros(nn)})
 
 
 class FunctionReference(Reference):
@@ -234,7 +243,7 @@ class FunctionReference(Reference):
         nn = self.n_nodes
         self._v = v if v is not None else (lambda t, s_: _straight(nn))
         self._u = u if u is not None else (lambda t, s_: _zeros(nn))
-        self._d = dict(v_t=v_t, v_tt=v_tt, u_t=u_t, u_tt=u_tt)
+        self._d = {"v_t": v_t, "v_tt": v_tt, "u_t": u_t, "u_tt": u_tt}
         self._area = area_ratio
         self.h = h
 
