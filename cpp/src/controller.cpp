@@ -78,11 +78,26 @@ void TrackingController::shift_history() {
   }
 }
 
+void TrackingController::predict_base(const Vec3& nd0, const Vec3& md0) {
+  // With the inverse-dynamics law n - R N^d and m - R M^d are constant along s, so the base
+  // wrench is known in advance: n(0) = R0 N^d(0), m(0) = R0 M^d(0). Handing it to the shooting
+  // solver as its starting guess makes the step converge at once.
+  if (law != TrackingLaw::InverseDynamics) return;
+  const Mat3& R0 = model_.spec().R0;
+  ws_.x_last.head<3>() = R0 * nd0 / sim_.force_scale();
+  ws_.x_last.tail<3>() = R0 * md0 / sim_.moment_scale();
+  ws_.use_extrapolation = false;
+}
+
 void TrackingController::prepare_static() {
   // The targets are formed at the first evaluation of the static solve, once the simulator has
-  // refreshed the sections (area changes) and caches.
+  // refreshed the sections (area changes) and caches; the base wrench guess uses the section
+  // of node 0 at its current scale.
   static_mode_ = true;
   targets_ready_ = false;
+  const SectionProps s0 = model_.section(0, ws_.dim_scale[0]);
+  predict_base(s0.k_se.cwiseProduct(ref_.v[0] - model_.v_star(0)),
+               s0.k_bt.cwiseProduct(ref_.u[0] - model_.u_star(0)));
 }
 
 void TrackingController::begin_step(double, double) {
@@ -104,6 +119,7 @@ void TrackingController::begin_step(double, double) {
   }  // else: the same step again after a failed solve, histories unchanged
   seen_steps_ = s;
   compute_targets(true);
+  predict_base(nd_[0], md_[0]);
 }
 
 void TrackingController::compute_targets(bool dynamic) {

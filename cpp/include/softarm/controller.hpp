@@ -74,6 +74,7 @@ class TrackingController : public NodeTerm {
   double coef(const std::vector<double>& a, int k) const;
   void compute_targets(bool dynamic);
   void shift_history();
+  void predict_base(const Vec3& nd0, const Vec3& md0);
 
   Simulator& sim_;
   const RodModel& model_;

@@ -1,0 +1,404 @@
+"""``softarm reproduce cosserat-tracking``: Section 3.1.3 (Figs. 3.2-3.6, the NRMSE values).
+
+Runs the four reference configurations (bending, torsion, shear, extension) on the hydrogel arm
+in water and on Table 3.1's silicone arm in air, with the decentralized tracking controller, and
+prints our average NRMSE over the nodes next to the published values. Also: the N x dt x density
+sweep of Fig. 3.4 (which combinations diverge), and the actuator-failure study (1, 2, 4 of 8
+segments without actuation). Figures go to ``--out``; ``--json`` prints every record as JSON.
+
+Choices (see docs/cosserat_tracking.md): the arm stands upright (base at the origin, local z
+along global +z, gravity -z); each run starts at rest in the reference's t = 0 configuration
+(a static solve with the controller); the silicone arm uses 10x the bending, torsion and shear
+amplitudes but the hydrogel's extension reference (10x would make v_z negative).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+from softarm import metrics, presets
+from softarm.control import TrackingController, references
+from softarm.reference import section
+from softarm.simulator import ConvergenceError, Simulator
+
+G = (0.0, 0.0, -9.81)
+
+CASES = {
+    # case: (tapered, duration [s], [(field, component, published key)], snapshot times [s])
+    "bending": (True, 120.0, [("u", 0, "bending_u_x"), ("u", 1, "bending_u_y")], (30, 60, 90, 120)),
+    "torsion": (True, 120.0, [("u", 2, "torsion_u_z")], (5, 15, 30, 45)),
+    "shear": (False, 12.0, [("v", 0, "shear_v_x"), ("v", 1, "shear_v_y")], (1, 6, 8, 12)),
+    "extension": (True, 120.0, [("v", 2, "extension_v_z")], (30, 60, 90, 120)),
+}
+# Segment whose reference the dissertation plots (Figs. 3.2f/h: 5, 3.3f: 8, 3.5f/h: 4), 1-based.
+PLOT_SEGMENT = {"bending": 5, "torsion": 8, "shear": 4, "extension": 8}
+
+
+def _log(msg: str) -> None:
+    sys.stderr.write(msg + "\n")
+    sys.stderr.flush()
+
+
+def make_arm(arm: str, case: str, N: int | None = None):
+    """Rod of ``arm`` ("hydrogel" or "silicone") for ``case`` (uniform for shear)."""
+    tapered = CASES[case][0]
+    if arm == "hydrogel":
+        return presets.hydrogel_arm(tapered=tapered, N=N)
+    if arm == "silicone":
+        return presets.silicone_table_3_1_literal(tapered=tapered, N=N)
+    raise ValueError(f"arm must be 'hydrogel' or 'silicone', got {arm!r}")
+
+
+def make_sim(arm: str, rod, dt: float) -> Simulator:
+    """Hydrogel: gravity, buoyancy (rho_w 1000) and drag (3.22); silicone: gravity in air."""
+    if arm == "hydrogel":
+        return Simulator(rod, dt=dt, gravity=G, fluid_density=presets.WATER_DENSITY,
+                         drag=presets.hydrogel_drag_coefficient())
+    return Simulator(rod, dt=dt, gravity=G)
+
+
+def make_reference(arm: str, case: str, rod):
+    scale = 10.0 if arm == "silicone" else 1.0
+    if case == "bending":
+        return references.bending(rod.s, rod.length, amplitude_scale=scale)
+    if case == "torsion":
+        return references.torsion(rod.s, rod.length, amplitude_scale=scale)
+    if case == "shear":  # lambda = L: the silicone arm's frequency is 10x smaller
+        return references.shear(rod.s, rod.length, amplitude=4.0 * scale)
+    return references.extension(rod.s)
+
+
+def run_case(arm: str, case: str, *, law="inverse_dynamics", feedforward="bdf", N=None, dt=0.1,
+             duration=None, at_reference=True, failed_segments=(), progress=False):
+    """One closed-loop run; returns (TrackingController, TrackingResult)."""
+    rod = make_arm(arm, case, N)
+    sim = make_sim(arm, rod, dt)
+    ctl = TrackingController(sim, make_reference(arm, case, rod), law=law, feedforward=feedforward)
+    if failed_segments:
+        ctl.set_failed_segments(list(failed_segments))
+    ctl.start(at_reference=at_reference)
+    res = ctl.run(CASES[case][1] if duration is None else duration, progress=progress)
+    return ctl, res
+
+
+def component_nrmse(res, field: str, i: int, nodes=None) -> float:
+    a = getattr(res, field)[:, :, i]
+    r = getattr(res, field + "_ref")[:, :, i]
+    if nodes is not None:
+        a, r = a[:, nodes], r[:, nodes]
+    return metrics.node_nrmse_percent(a, r)
+
+
+# ----- figures -----------------------------------------------------------------------------------
+def _rings(ax, res, k, n_seg, radius):
+    """Draw the arm at record k: backbone and n_seg rings at the segment boundaries."""
+    p, R = res.p[k], res.R[k]
+    ax.plot(p[:, 0] * 1e3, p[:, 1] * 1e3, p[:, 2] * 1e3, color="tab:blue", lw=1.5)
+    nn = p.shape[0]
+    th = np.linspace(0, 2 * np.pi, 40)
+    for b in range(1, n_seg + 1):
+        j = min(nn - 1, round(b * (nn - 1) / n_seg))
+        r = radius[j]
+        circ = p[j][None, :] + r * (np.outer(np.cos(th), R[j][:, 0]) + np.outer(np.sin(th), R[j][:, 1]))
+        ax.plot(circ[:, 0] * 1e3, circ[:, 1] * 1e3, circ[:, 2] * 1e3, color="k", lw=0.8)
+    ax.set_xlabel("x [mm]", fontsize=7)
+    ax.set_ylabel("y [mm]", fontsize=7)
+    ax.set_zlabel("z [mm]", fontsize=7)
+    ax.tick_params(labelsize=6)
+
+
+def case_figure(path: str, arm: str, case: str, ctl, res) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    comps = CASES[case][2]
+    snaps = CASES[case][3]
+    n_seg = ctl.n_segments
+    seg = ctl.segments
+    centers = [int(np.flatnonzero(seg == k)[len(np.flatnonzero(seg == k)) // 2]) for k in range(n_seg)]
+    radius = np.sqrt(res.area[0] / np.pi)
+    fig = plt.figure(figsize=(14, 4 + 3 * len(comps)))
+    gs = fig.add_gridspec(1 + len(comps), 4)
+    for c, ts in enumerate(snaps):
+        k = int(np.argmin(np.abs(res.t - ts)))
+        ax = fig.add_subplot(gs[0, c], projection="3d")
+        _rings(ax, res, k, n_seg, np.sqrt(res.area[k] / np.pi) if res.area.ndim == 2 else radius)
+        ax.set_title(f"({chr(97 + c)}) t = {res.t[k]:.0f} s", fontsize=9)
+    is_moment = comps[0][0] == "u"
+    act = res.l_a_local if is_moment else res.f_a_local
+    unit = "N m/m" if is_moment else "N/m"
+    name = "l_a" if is_moment else "f_a"
+    cmap = plt.get_cmap("viridis")
+    plot_seg = PLOT_SEGMENT[case] - 1
+    for row, (field, i, key) in enumerate(comps):
+        ax1 = fig.add_subplot(gs[1 + row, 0:2])
+        ax2 = fig.add_subplot(gs[1 + row, 2:4])
+        axis = "xyz"[i]
+        for k, j in enumerate(centers):
+            ax1.plot(res.t, act[:, j, i], color=cmap(k / max(n_seg - 1, 1)), lw=1, label=f"seg {k + 1}")
+            ax2.plot(res.t, getattr(res, field)[:, j, i], color=cmap(k / max(n_seg - 1, 1)), lw=1)
+        ax2.plot(res.t, getattr(res, field + "_ref")[:, centers[plot_seg], i], "r--", lw=1.5,
+                 label=f"reference, seg {plot_seg + 1}")
+        ax1.set_ylabel(f"{name},{axis} local [{unit}]")
+        ax2.set_ylabel(f"{field}_{axis}" + (" [1/m]" if field == "u" else " [-]"))
+        val = component_nrmse(res, field, i)
+        ax2.set_title(f"{field}_{axis}: average NRMSE over nodes {val:.2e} % "
+                      f"(published {section('cosserat_tracking_ch3_1')['reported_average_NRMSE_percent'][key]} %)",
+                      fontsize=9)
+        ax1.set_xlabel("t [s]")
+        ax2.set_xlabel("t [s]")
+        if row == 0:
+            ax1.legend(fontsize=6, ncol=4)
+            ax2.legend(fontsize=7)
+    fig.suptitle(f"{arm} arm, {case}: law {ctl.law}, feedforward {ctl.feedforward}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def sweep_figure(path: str, curves: list) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
+    for ax, inset in ((axes[0], False), (axes[1], True)):
+        for rec, t, e in curves:
+            lbl = f"N={rec['N']}, dt={rec['dt_s']}, rho={rec['density_kg_m3']:.0f}"
+            sel = t <= 10.0 if inset else slice(None)
+            ax.plot(t[sel], e[sel], lw=0.9, label=lbl)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("average over nodes of ||e(t)||_2")
+        ax.set_yscale("log")
+        ax.set_title("first 10 s" if inset else "shear, decaying reference (Fig. 3.4)")
+    axes[0].legend(fontsize=5, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# ----- studies -----------------------------------------------------------------------------------
+def cases_study(out: str, quick: bool, figures: bool) -> list[dict]:
+    pub = section("cosserat_tracking_ch3_1")["reported_average_NRMSE_percent"]
+    records = []
+    variants = [("inverse_dynamics", "bdf", True), ("inverse_dynamics", "analytic", True),
+                ("inverse_dynamics", "bdf", False), ("literal", "analytic", True)]
+    for arm in ("hydrogel", "silicone"):
+        for case in CASES:
+            for law, ff, at_ref in variants:
+                N = 20 if quick else None
+                dur = CASES[case][1] / (10 if quick else 1)
+                _log(f"[cases] {arm} {case} law={law} feedforward={ff} start={'reference' if at_ref else 'straight'}")
+                base = {"study": "cases", "arm": arm, "case": case, "law": law, "feedforward": ff,
+                        "start": "reference" if at_ref else "straight"}
+                try:
+                    ctl, res = run_case(arm, case, law=law, feedforward=ff, N=N, duration=dur,
+                                        at_reference=at_ref, progress=True)
+                except ConvergenceError as exc:
+                    for field, i, key in CASES[case][2]:
+                        records.append({**base, "component": f"{field}_{'xyz'[i]}", "converged": False,
+                                        "error": str(exc), "nrmse_percent": None,
+                                        "published_nrmse_percent": pub[key]})
+                    continue
+                n_steps = len(res.t) - 1
+                for field, i, key in CASES[case][2]:
+                    val = component_nrmse(res, field, i)
+                    records.append({**base, "component": f"{field}_{'xyz'[i]}", "converged": True,
+                                    "N": ctl.n_nodes - 1, "dt_s": ctl.sim.dt, "duration_s": dur,
+                                    "nrmse_percent": val, "published_nrmse_percent": pub[key],
+                                    "published_bound_percent": pub["all_cases_below"],
+                                    "below_published": bool(val < pub[key]),
+                                    "below_1_percent": bool(val < 1.0),
+                                    "wall_time_s": res.wall_time_s,
+                                    "us_per_step": 1e6 * res.wall_time_s / max(n_steps, 1)})
+                if figures and law == "inverse_dynamics" and ff == "bdf" and at_ref:
+                    case_figure(os.path.join(out, f"{arm}_{case}.png"), arm, case, ctl, res)
+                if figures and law == "literal":
+                    case_figure(os.path.join(out, f"{arm}_{case}_literal_law.png"), arm, case, ctl, res)
+    return records
+
+
+def _decaying_shear(rod, amplitude):
+    base = references.shear(rod.s, rod.length, amplitude=amplitude)
+    T = 2.0  # [s] decay time of the reference envelope
+
+    def field(t, s):
+        r = base.sample(t)
+        env = np.exp(-t / T)
+        v = r.v.copy()
+        v[:, :2] *= env
+        vt = r.v_t.copy()
+        vt[:, :2] = env * (r.v_t[:, :2] - r.v[:, :2] / T)
+        vtt = r.v_tt.copy()
+        vtt[:, :2] = env * (r.v_tt[:, :2] - 2 * r.v_t[:, :2] / T + r.v[:, :2] / T**2)
+        return v, vt, vtt
+
+    return references.FunctionReference(
+        rod.s, v=lambda t, s: field(t, s)[0], v_t=lambda t, s: field(t, s)[1],
+        v_tt=lambda t, s: field(t, s)[2], area_ratio=lambda t, s: 1.0 / np.linalg.norm(field(t, s)[0], axis=1))
+
+
+def sweep_study(out: str, quick: bool, figures: bool) -> list[dict]:
+    """Fig. 3.4: shear with a decaying reference, hydrogel arm in water, over N, dt, density."""
+    Ns = (20, 40) if quick else (20, 40, 80, 160)
+    dts = (0.1, 0.2) if quick else (0.01, 0.05, 0.1, 0.2)
+    t_tab = section("cosserat_tracking_ch3_1")["table_3_1"]
+    rhos = (t_tab["rho_hydrogel_kg_m3"], t_tab["rho_silicone_kg_m3"])
+    duration = 2.0 if quick else 12.0
+    records, curves = [], []
+    for law in ("inverse_dynamics", "literal"):
+        for rho in rhos:
+            for N in Ns:
+                for dt in dts:
+                    _log(f"[sweep] law={law} rho={rho:.0f} N={N} dt={dt}")
+                    rod = presets.hydrogel_arm(tapered=False, N=N, density=rho)
+                    sim = make_sim("hydrogel", rod, dt)
+                    ref = _decaying_shear(rod, 4.0)
+                    ctl = TrackingController(sim, ref, law=law)
+                    rec = {"study": "sweep", "law": law, "case": "shear_decaying", "N": N, "dt_s": dt,
+                           "density_kg_m3": rho, "duration_s": duration}
+                    t0 = time.perf_counter()
+                    try:
+                        ctl.start(at_reference=False)  # straight rod: the error decays by (3.18)
+                        res = ctl.run(duration)
+                    except ConvergenceError as exc:
+                        records.append({**rec, "converged": False, "diverged_at_s": sim.time,
+                                        "error": str(exc).split(":")[0],
+                                        "wall_time_s": time.perf_counter() - t0})
+                        continue
+                    e = np.linalg.norm(res.v_ref - res.v, axis=2).mean(axis=1)  # (T,)
+                    records.append({**rec, "converged": True, "mean_error_norm": float(e.mean()),
+                                    "final_error_norm": float(e[-1]), "initial_error_norm": float(e[0]),
+                                    "wall_time_s": time.perf_counter() - t0})
+                    if law == "inverse_dynamics":
+                        curves.append((rec, res.t, np.maximum(e, 1e-16)))
+    if figures and curves:
+        sweep_figure(os.path.join(out, "sweep_fig_3_4.png"), curves)
+    return records
+
+
+def failure_study(out: str, quick: bool, figures: bool) -> list[dict]:
+    """1, 2 and 4 of 8 segments without actuation, bending on the hydrogel arm."""
+    patterns = {0: (), 1: (3,), 2: (2, 5), 4: (1, 3, 5, 7)}
+    records = []
+    results = {}
+    for law in ("inverse_dynamics", "literal"):
+        for n_failed, segs in patterns.items():
+            _log(f"[failure] law={law} failed segments {list(segs)}")
+            dur = 12.0 if quick else 120.0
+            try:
+                ctl, res = run_case("hydrogel", "bending", law=law, N=40 if quick else None,
+                                    duration=dur, failed_segments=segs, progress=True)
+            except ConvergenceError as exc:
+                records.append({"study": "failure", "law": law, "n_failed_segments": n_failed,
+                                "failed_segments": ",".join(str(s + 1) for s in segs),
+                                "converged": False, "error": str(exc).split(":")[0]})
+                continue
+            failed = np.isin(ctl.segments, segs)
+            healthy_nodes = np.flatnonzero(~failed)
+            failed_nodes = np.flatnonzero(failed)
+            rec = {"study": "failure", "law": law, "case": "bending", "n_failed_segments": n_failed,
+                   "failed_segments": ",".join(str(s + 1) for s in segs), "converged": True}
+            for comp, i in (("u_x", 0), ("u_y", 1)):
+                rec[f"healthy_nrmse_{comp}_percent"] = component_nrmse(res, "u", i, healthy_nodes)
+                rec[f"failed_nrmse_{comp}_percent"] = (component_nrmse(res, "u", i, failed_nodes)
+                                                       if failed_nodes.size else None)
+            # healthy segments distal to every failed one vs the rest
+            if segs:
+                distal = np.flatnonzero(~failed & (ctl.segments > max(segs)))
+                proximal = np.flatnonzero(~failed & (ctl.segments < max(segs)))
+                rec["healthy_distal_nrmse_u_x_percent"] = (component_nrmse(res, "u", 0, distal)
+                                                           if distal.size else None)
+                rec["healthy_proximal_nrmse_u_x_percent"] = (component_nrmse(res, "u", 0, proximal)
+                                                             if proximal.size else None)
+            records.append(rec)
+            results[(law, n_failed)] = (ctl, res)
+    if figures:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+        for ax, law in zip(axes, ("inverse_dynamics", "literal")):
+            for n_failed in patterns:
+                if (law, n_failed) not in results:
+                    continue
+                ctl, res = results[(law, n_failed)]
+                err = np.sqrt(np.mean((res.u - res.u_ref)[:, :, 0] ** 2, axis=0))
+                rng = np.ptp(res.u_ref[:, :, 0], axis=0)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ax.semilogy(ctl.sim.rod.s * 1e3, np.where(rng > 0, 100 * err / rng, np.nan),
+                                label=f"{n_failed} failed")
+            ax.set_xlabel("s [mm]")
+            ax.set_ylabel("NRMSE of u_x per node [%]")
+            ax.set_title(f"actuator failures, law {law}")
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out, "failure_mask.png"), dpi=110)
+        plt.close(fig)
+    return records
+
+
+def _table(records: list[dict]) -> str:
+    lines = ["arm       case       comp  law               ff        start      ours NRMSE %   published %"]
+    for r in records:
+        if r["study"] != "cases":
+            continue
+        ours = "diverged" if not r["converged"] else f"{r['nrmse_percent']:.3g}"
+        lines.append(f"{r['arm']:<9s} {r['case']:<10s} {r['component']:<5s} {r['law']:<17s} "
+                     f"{r['feedforward']:<9s} {r['start']:<10s} {ours:>12s}   {r['published_nrmse_percent']}")
+    lines.append("")
+    lines.append("sweep (shear, decaying reference, straight start): law rho N dt -> mean ||e|| or diverged")
+    for r in records:
+        if r["study"] == "sweep":
+            val = f"{r['mean_error_norm']:.3g}" if r["converged"] else f"diverged at t = {r['diverged_at_s']:.2f} s"
+            lines.append(f"  {r['law']:<17s} {r['density_kg_m3']:6.0f} {r['N']:4d} {r['dt_s']:5.2f} -> {val}")
+    lines.append("")
+    lines.append("failure mask (bending, hydrogel): law, failed segments -> NRMSE u_x healthy / failed [%]")
+    for r in records:
+        if r["study"] == "failure":
+            if not r["converged"]:
+                lines.append(f"  {r['law']:<17s} [{r['failed_segments']}] diverged")
+                continue
+            f = r["failed_nrmse_u_x_percent"]
+            lines.append(f"  {r['law']:<17s} [{r['failed_segments']:<7s}] {r['healthy_nrmse_u_x_percent']:.3g} / "
+                         f"{'-' if f is None else f'{f:.3g}'}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str]) -> int:
+    """Entry point of ``softarm reproduce cosserat-tracking``; returns the exit code."""
+    ap = argparse.ArgumentParser(prog="softarm reproduce cosserat-tracking", description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default="out/cosserat-tracking", help="output folder for figures and JSON")
+    ap.add_argument("--json", action="store_true", help="print the records as JSON on stdout")
+    ap.add_argument("--quick", action="store_true", help="short runs, small N (smoke test)")
+    ap.add_argument("--no-figures", action="store_true", help="skip the figures")
+    ap.add_argument("--only", choices=("cases", "sweep", "failure"), action="append",
+                    help="run only these studies (repeatable)")
+    args = ap.parse_args(argv)
+    os.makedirs(args.out, exist_ok=True)
+    studies = args.only or ["cases", "failure", "sweep"]
+    figures = not args.no_figures
+    records: list[dict] = []
+    for name, fn in (("cases", cases_study), ("failure", failure_study), ("sweep", sweep_study)):
+        if name in studies:
+            records += fn(args.out, args.quick, figures)
+    with open(os.path.join(args.out, "cosserat_tracking.json"), "w") as fh:
+        json.dump(records, fh, indent=1)
+    if args.json:
+        print(json.dumps(records, indent=1))
+    else:
+        print(_table(records))
+    main_rows = [r for r in records if r["study"] == "cases" and r["law"] == "inverse_dynamics"
+                 and r["feedforward"] == "bdf" and r["start"] == "reference" and r["arm"] == "hydrogel"]
+    return 0 if all(r["converged"] and r["below_published"] for r in main_rows) else 1
