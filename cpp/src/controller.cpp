@@ -23,6 +23,11 @@ TrackingController::TrackingController(Simulator& sim, TrackingLaw law_, Feedfor
     a->assign(nn_, Vec3::Zero());
   rv0_ = ref_.v;
   ru0_ = ref_.u;
+  pt_on_.assign(2 * nn_ - 1, 1);
+  pt_nd_.assign(2 * nn_ - 1, Vec3::Zero());
+  pt_md_.assign(2 * nn_ - 1, Vec3::Zero());
+  sl_n_.assign(nn_, Vec3::Zero());
+  sl_m_.assign(nn_, Vec3::Zero());
   sim.add_term(this);
 }
 
@@ -170,6 +175,19 @@ void TrackingController::compute_targets(bool dynamic) {
       md_[j][i] = sec.k_bt[i] * xu + sec.b_bt[i] * (c0 * xu + hu[i]);
     }
   }
+  // Per evaluation point: actuation flag, N^d, M^d (linear between nodes), slopes per interval.
+  const double inv_ds = 1.0 / model_.ds();
+  for (int k = 0; k < 2 * nn_ - 1; ++k) {
+    const int j = k / 2;
+    const bool mid = (k & 1) != 0;
+    pt_on_[k] = mid ? (active[j] > 0.5 && active[j + 1] > 0.5) : active[j] > 0.5;
+    pt_nd_[k] = mid ? Vec3(0.5 * (nd_[j] + nd_[j + 1])) : nd_[j];
+    pt_md_[k] = mid ? Vec3(0.5 * (md_[j] + md_[j + 1])) : md_[j];
+  }
+  for (int j = 0; j + 1 < nn_; ++j) {
+    sl_n_[j] = (nd_[j + 1] - nd_[j]) * inv_ds;
+    sl_m_[j] = (md_[j + 1] - md_[j]) * inv_ds;
+  }
   c0_pending_ = c0;
   have_pending_ = true;
   // The distal actuator holds the tip wrench of the commanded strains (follower, local frame).
@@ -189,10 +207,7 @@ void TrackingController::add(const PointKinematics& pk, const Vec3& f_known, con
     targets_ready_ = true;
   }
   const int k = pk.point;
-  const int j = k / 2;
-  const bool mid = (k % 2 == 1);
-  const bool on = mid ? (active[j] > 0.5 && active[j + 1] > 0.5) : active[j] > 0.5;
-  if (!on) {
+  if (!pt_on_[k]) {
     if (record_node >= 0) {
       f_a[record_node].setZero();
       l_a[record_node].setZero();
@@ -200,44 +215,42 @@ void TrackingController::add(const PointKinematics& pk, const Vec3& f_known, con
     }
     return;
   }
+  const int j = k / 2;
+  const bool mid = (k & 1) != 0;
   const Mat3& R = *pk.R;
-  Vec3 fa, la;
+  const PointCache& c = ws_.cache[k];
+  Vec3 a, b;  // local-frame loads; the applied loads are R a - f_known, R b - l_known
   if (law == TrackingLaw::Literal) {
-    auto at = [&](const std::vector<Vec3>& a) -> Vec3 { return mid ? Vec3(0.5 * (a[j] + a[j + 1])) : a[j]; };
-    Vec3 km1, kv1, kp1, km2, kv2, kp2;
-    gains_at(k, km1, kv1, kp1, km2, kv2, kp2);
+    const SectionProps& s = ws_.sec[k];
+    const double cv1 = coef(v1, k), cp1 = coef(p1, k), cv2 = coef(v2, k), cp2 = coef(p2, k);
+    auto at = [&](const std::vector<Vec3>& x) -> Vec3 { return mid ? Vec3(0.5 * (x[j] + x[j + 1])) : x[j]; };
     // (3.10) as printed: f_a = R [K_m1 vbar_tt + K_v1 (vbar_t - v_t) + K_p1 (vbar - v)] - f_l - f_e
-    fa = R * (km1.cwiseProduct(at(rvtt0_)) + kv1.cwiseProduct(at(rvt0_) - pk.vt) +
-              kp1.cwiseProduct(at(rv0_) - pk.v)) - f_known;
-    la = R * (km2.cwiseProduct(at(rutt0_)) + kv2.cwiseProduct(at(rut0_) - pk.ut) +
-              kp2.cwiseProduct(at(ru0_) - pk.u)) - l_known;
+    a = c.rho_a * at(rvtt0_) + cv1 * s.b_se.cwiseProduct(at(rvt0_) - pk.vt) +
+        cp1 * s.k_se.cwiseProduct(at(rv0_) - pk.v);
+    b = c.rho_j.cwiseProduct(at(rutt0_)) + cv2 * s.b_bt.cwiseProduct(at(rut0_) - pk.ut) +
+        cp2 * s.k_bt.cwiseProduct(at(ru0_) - pk.u);
   } else {
     // Interval whose piecewise-linear N^d, M^d this RK4 stage belongs to: the first stage of
     // interval j is the node evaluation of node j (record_node >= 0); the last stage of
     // interval j - 1 is node j with record_node = -1.
-    const int N = nn_ - 1;
-    const int iv = mid ? j : ((record_node >= 0 && j < N) ? j : j - 1);
-    const double inv_ds = 1.0 / model_.ds();
-    const Vec3 nds = (nd_[iv + 1] - nd_[iv]) * inv_ds, mds = (md_[iv + 1] - md_[iv]) * inv_ds;
-    const Vec3 nd = mid ? Vec3(0.5 * (nd_[j] + nd_[j + 1])) : nd_[j];
-    const Vec3 md = mid ? Vec3(0.5 * (md_[j] + md_[j + 1])) : md_[j];
-    const PointCache& c = ws_.cache[k];
+    const int iv = mid ? j : ((record_node >= 0 && j < nn_ - 1) ? j : j - 1);
+    const Vec3& nd = pt_nd_[k];
+    const Vec3& md = pt_md_[k];
     const SectionProps& s = ws_.sec[k];
-    // Current internal force from (3.8) inverted: R^T n = K_se (v - v*) + B_se v_t.
-    const Vec3 n = R * (s.k_se.cwiseProduct(pk.v - c.vstar) + s.b_se.cwiseProduct(pk.vt));
-    const Vec3 ps = R * pk.v;
-    // (3.1) solved for the load that gives n = R N^d, m = R M^d (closed loop (3.17)).
-    const Vec3 f_tot = R * (c.rho_a * (pk.w.cross(pk.q) + pk.qt) - pk.u.cross(nd) - nds);
-    const Vec3 jw = c.rho_j.cwiseProduct(pk.w);
-    const Vec3 l_tot = R * (pk.w.cross(jw) + c.rho_j.cwiseProduct(pk.wt) - pk.u.cross(md) - mds) -
-                       ps.cross(n);
-    fa = f_tot - f_known;  // (3.10): compensation of the known loads f_l + f_e
-    la = l_tot - l_known;
-    if (record_node == N) {
-      tip_force = R * nd_[N];
-      tip_moment = R * md_[N];
+    // Current local internal force from (3.8) inverted: R^T n = K_se (v - v*) + B_se v_t.
+    const Vec3 nloc = s.k_se.cwiseProduct(pk.v - c.vstar) + s.b_se.cwiseProduct(pk.vt);
+    // (3.1) solved for the load that gives n = R N^d, m = R M^d (closed loop (3.17));
+    // p_s^ n = R (v^ R^T n).
+    a = c.rho_a * (pk.w.cross(pk.q) + pk.qt) - pk.u.cross(nd) - sl_n_[iv];
+    b = pk.w.cross(c.rho_j.cwiseProduct(pk.w)) + c.rho_j.cwiseProduct(pk.wt) - pk.u.cross(md) -
+        sl_m_[iv] - pk.v.cross(nloc);
+    if (record_node == nn_ - 1) {
+      tip_force = R * nd_[nn_ - 1];
+      tip_moment = R * md_[nn_ - 1];
     }
   }
+  const Vec3 fa = R * a - f_known;  // (3.10): compensation of the known loads f_l + f_e
+  const Vec3 la = R * b - l_known;
   f += fa;
   l += la;
   if (record_node >= 0) {

@@ -88,6 +88,8 @@ class TrackingController : public NodeTerm {
   std::vector<Vec3> rv0_, rvt0_, rvtt0_, ru0_, rut0_, rutt0_, hvt0_, hut0_;
   double c0_pending_ = 0.0;
   std::vector<Vec3> nd_, md_;  // N^d, M^d at the nodes, local frame
+  std::vector<Vec3> pt_nd_, pt_md_, sl_n_, sl_m_;  // per evaluation point / per interval
+  std::vector<char> pt_on_;                        // actuation flag per evaluation point
   long seen_steps_ = -1;
   bool have_pending_ = false;
   bool static_mode_ = false;

@@ -86,6 +86,9 @@ class Reference:
         if not np.isfinite(t):
             raise ValueError(f"t must be finite, got {t}")
         raw = self._raw(float(t))
+        if getattr(self, "_trusted", False):  # built-in closed forms: finite, right shapes
+            return ReferenceSample(raw["v"], raw["v_t"], raw["v_tt"], raw["u"], raw["u_t"],
+                                   raw["u_tt"], raw.get("area_ratio"))
         nn = self.n_nodes
         out = {}
         for key in ("v", "v_t", "v_tt", "u", "u_t", "u_tt"):
@@ -110,12 +113,19 @@ def _straight(nn):
     return v
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.flags.writeable = False
+    return a
+
+
 class _Analytic(Reference):
     """A reference given by a closed-form function of (t, s) with its derivatives."""
 
     def __init__(self, s, fn: Callable[[float, np.ndarray], dict]):
         super().__init__(s)
         self._fn = fn
+        self._trusted = True
 
     def _raw(self, t):
         return self._fn(t, self.s)
@@ -129,18 +139,16 @@ def bending(s, length: float, amplitude_scale: float = 1.0, omega: float = OMEGA
     """
     s = np.asarray(s, dtype=float)
     N = s.size - 1
-    shape = np.where(np.arange(N + 1) <= N // 2, s / length, (s - length) / length)
+    shape = np.where(np.arange(N + 1) <= N // 2, s / length, (s - length) / length)[:, None]
+    amp = amplitude_scale * np.array([30.0, 40.0, 0.0])
+    v0, z0 = _frozen(_straight(N + 1)), _frozen(_zeros(N + 1))
 
     def fn(t, s_):
-        nn = s_.size
         sn, cs = np.sin(omega * t), np.cos(omega * t)
-        u, ut, utt = _zeros(nn), _zeros(nn), _zeros(nn)
-        for i, (amp, f, ft, ftt) in enumerate(((30.0, sn, omega * cs, -omega**2 * sn),
-                                               (40.0, cs, -omega * sn, -omega**2 * cs))):
-            u[:, i] = amplitude_scale * amp * shape * f
-            ut[:, i] = amplitude_scale * amp * shape * ft
-            utt[:, i] = amplitude_scale * amp * shape * ftt
-        return {"v": _straight(nn), "v_t": _zeros(nn), "v_tt": _zeros(nn), "u": u, "u_t": ut, "u_tt": utt}
+        g = shape * amp
+        return {"v": v0, "v_t": z0, "v_tt": z0, "u": g * np.array([sn, cs, 0.0]),
+                "u_t": g * (omega * np.array([cs, -sn, 0.0])),
+                "u_tt": g * (-omega**2 * np.array([sn, cs, 0.0]))}
 
     return _Analytic(s, fn)
 
@@ -148,15 +156,13 @@ def bending(s, length: float, amplitude_scale: float = 1.0, omega: float = OMEGA
 def torsion(s, length: float, amplitude_scale: float = 1.0, omega: float = OMEGA_SLOW) -> Reference:
     """Torsion reference (3.25): u_z = 60 a (s/L) cos(w t) [1/m], u_x = u_y = 0, v = (0, 0, 1)."""
     s = np.asarray(s, dtype=float)
+    g = (amplitude_scale * 60.0 * s / length)[:, None] * np.array([0.0, 0.0, 1.0])
+    v0, z0 = _frozen(_straight(s.size)), _frozen(_zeros(s.size))
 
     def fn(t, s_):
-        nn = s_.size
-        u, ut, utt = _zeros(nn), _zeros(nn), _zeros(nn)
-        g = amplitude_scale * 60.0 * s_ / length
-        u[:, 2] = g * np.cos(omega * t)
-        ut[:, 2] = -g * omega * np.sin(omega * t)
-        utt[:, 2] = -g * omega**2 * np.cos(omega * t)
-        return {"v": _straight(nn), "v_t": _zeros(nn), "v_tt": _zeros(nn), "u": u, "u_t": ut, "u_tt": utt}
+        c, sn = np.cos(omega * t), np.sin(omega * t)
+        return {"v": v0, "v_t": z0, "v_tt": z0, "u": g * c, "u_t": g * (-omega * sn),
+                "u_tt": g * (-omega**2 * c)}
 
     return _Analytic(s, fn)
 
@@ -198,15 +204,16 @@ def extension(s, mean: float = 0.75, amplitude: float = 0.25, omega: float = OME
     s = np.asarray(s, dtype=float)
     if mean - abs(amplitude) <= 0:
         raise ValueError("extension needs mean - |amplitude| > 0 (v_z must stay positive)")
+    nn = s.size
+    ez = np.zeros((nn, 3))
+    ez[:, 2] = 1.0
+    z0 = _frozen(_zeros(nn))
 
     def fn(t, s_):
-        nn = s_.size
-        v, vt, vtt = _straight(nn), _zeros(nn), _zeros(nn)
-        v[:, 2] = mean + amplitude * np.cos(omega * t)
-        vt[:, 2] = -amplitude * omega * np.sin(omega * t)
-        vtt[:, 2] = -amplitude * omega**2 * np.cos(omega * t)
-        return {"v": v, "v_t": vt, "v_tt": vtt, "u": _zeros(nn), "u_t": _zeros(nn), "u_tt": _zeros(nn),
-                    "area_ratio": 1.0 / v[:, 2]}
+        vz = mean + amplitude * np.cos(omega * t)
+        return {"v": ez * vz, "v_t": ez * (-amplitude * omega * np.sin(omega * t)),
+                "v_tt": ez * (-amplitude * omega**2 * np.cos(omega * t)), "u": z0, "u_t": z0,
+                "u_tt": z0, "area_ratio": np.full(nn, 1.0 / vz)}
 
     return _Analytic(s, fn)
 
