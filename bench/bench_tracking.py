@@ -16,7 +16,6 @@ import sys
 import time
 
 import numpy as np
-
 from softarm import presets
 from softarm.control import TrackingController, references
 from softarm.simulator import Simulator
