@@ -107,6 +107,11 @@ def _rings(ax, res, k, n_seg, radius):
         r = radius[j]
         circ = p[j][None, :] + r * (np.outer(np.cos(th), R[j][:, 0]) + np.outer(np.sin(th), R[j][:, 1]))
         ax.plot(circ[:, 0] * 1e3, circ[:, 1] * 1e3, circ[:, 2] * 1e3, color="k", lw=0.8)
+    lo, hi = (p * 1e3).min(axis=0) - radius.max() * 1e3, (p * 1e3).max(axis=0) + radius.max() * 1e3
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(np.maximum(hi - lo, 1e-9))  # equal scale on the three axes
     ax.set_xlabel("x [mm]", fontsize=7)
     ax.set_ylabel("y [mm]", fontsize=7)
     ax.set_zlabel("z [mm]", fontsize=7)
@@ -255,6 +260,23 @@ def sweep_study(out: str, quick: bool, figures: bool) -> list[dict]:
     rhos = (t_tab["rho_hydrogel_kg_m3"], t_tab["rho_silicone_kg_m3"])
     duration = 2.0 if quick else 12.0
     records, curves = [], []
+    # Open loop first: the same arm released in water without a controller, to show where the
+    # single-shooting solver itself fails (shared/DESIGN.md 3.2).
+    for rho in rhos:
+        for N in Ns:
+            for dt in dts:
+                _log(f"[sweep] open loop rho={rho:.0f} N={N} dt={dt}")
+                rod = presets.hydrogel_arm(tapered=False, N=N, density=rho)
+                sim = make_sim("hydrogel", rod, dt)
+                rec = {"study": "sweep", "law": "open_loop", "case": "released_in_water", "N": N,
+                       "dt_s": dt, "density_kg_m3": rho, "duration_s": duration}
+                t0 = time.perf_counter()
+                try:
+                    sim.core.advance(round(duration / dt))
+                    records.append({**rec, "converged": True, "wall_time_s": time.perf_counter() - t0})
+                except ConvergenceError as exc:
+                    records.append({**rec, "converged": False, "diverged_at_s": sim.time,
+                                    "error": str(exc).split(":")[0], "wall_time_s": time.perf_counter() - t0})
     for law in ("inverse_dynamics", "literal"):
         for rho in rhos:
             for N in Ns:
@@ -339,7 +361,10 @@ def failure_study(out: str, quick: bool, figures: bool) -> list[dict]:
                 with np.errstate(divide="ignore", invalid="ignore"):
                     ax.semilogy(ctl.sim.rod.s * 1e3, np.where(rng > 0, 100 * err / rng, np.nan),
                                 label=f"{n_failed} failed")
-            ax.set_xlabel("s [mm]")
+            L = ctl.sim.rod.length
+            for k in patterns[1]:
+                ax.axvspan(1e3 * k * L / 8, 1e3 * (k + 1) * L / 8, color="0.85", zorder=0)
+            ax.set_xlabel("s [mm] (grey: the failed segment of the 1-failure case)")
             ax.set_ylabel("NRMSE of u_x per node [%]")
             ax.set_title(f"actuator failures, law {law}")
             ax.legend(fontsize=7)
@@ -361,18 +386,25 @@ def _table(records: list[dict]) -> str:
     lines.append("sweep (shear, decaying reference, straight start): law rho N dt -> mean ||e|| or diverged")
     for r in records:
         if r["study"] == "sweep":
-            val = f"{r['mean_error_norm']:.3g}" if r["converged"] else f"diverged at t = {r['diverged_at_s']:.2f} s"
+            if not r["converged"]:
+                val = f"diverged at t = {r['diverged_at_s']:.2f} s"
+            else:
+                val = f"{r['mean_error_norm']:.3g}" if "mean_error_norm" in r else "converged"
             lines.append(f"  {r['law']:<17s} {r['density_kg_m3']:6.0f} {r['N']:4d} {r['dt_s']:5.2f} -> {val}")
     lines.append("")
-    lines.append("failure mask (bending, hydrogel): law, failed segments -> NRMSE u_x healthy / failed [%]")
+    lines.append("failure mask (bending, hydrogel): law, failed segments -> NRMSE u_x [%] of healthy / failed "
+                 "segments (healthy distal of the last failure | healthy proximal)")
     for r in records:
         if r["study"] == "failure":
             if not r["converged"]:
                 lines.append(f"  {r['law']:<17s} [{r['failed_segments']}] diverged")
                 continue
             f = r["failed_nrmse_u_x_percent"]
+            d = r.get("healthy_distal_nrmse_u_x_percent")
+            p = r.get("healthy_proximal_nrmse_u_x_percent")
             lines.append(f"  {r['law']:<17s} [{r['failed_segments']:<7s}] {r['healthy_nrmse_u_x_percent']:.3g} / "
-                         f"{'-' if f is None else f'{f:.3g}'}")
+                         f"{'-' if f is None else f'{f:.3g}'}   ({'-' if d is None else f'{d:.3g}'} | "
+                         f"{'-' if p is None else f'{p:.3g}'})")
     return "\n".join(lines)
 
 
