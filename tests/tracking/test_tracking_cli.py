@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 from softarm.experiments import cosserat_tracking
 
@@ -19,5 +20,6 @@ def test_quick_cases_json(tmp_path, capsys):
     assert sorted(published.values()) == [1.3, 4.54, 5.0, 5.3, 6.15, 6.3]
     for r in main_rows:
         assert r["converged"] and r["nrmse_percent"] < 1.0 < r["published_nrmse_percent"]
-        assert all(k == k.lower() for k in r)  # snake_case keys
+        # snake_case keys; "N" (number of intervals) is the dissertation's symbol
+        assert all(re.fullmatch(r"[a-z0-9_]+", k) or k == "N" for k in r), sorted(r)
     assert code == 0
