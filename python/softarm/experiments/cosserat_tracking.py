@@ -64,6 +64,7 @@ def make_sim(arm: str, rod, dt: float) -> Simulator:
 
 
 def make_reference(arm: str, case: str, rod):
+    """The case's reference for ``arm`` (silicone: 10x amplitudes, see the module docstring)."""
     scale = 10.0 if arm == "silicone" else 1.0
     if case == "bending":
         return references.bending(rod.s, rod.length, amplitude_scale=scale)
@@ -88,6 +89,8 @@ def run_case(arm: str, case: str, *, law="inverse_dynamics", feedforward="bdf", 
 
 
 def component_nrmse(res, field: str, i: int, nodes=None) -> float:
+    """Average NRMSE over nodes [%] of component i of ``field`` ("v" or "u") of a
+    TrackingResult, optionally over a subset of node indices."""
     a = getattr(res, field)[:, :, i]
     r = getattr(res, field + "_ref")[:, :, i]
     if nodes is not None:
@@ -116,9 +119,13 @@ def _rings(ax, res, k, n_seg, radius):
     ax.set_ylabel("y [mm]", fontsize=7)
     ax.set_zlabel("z [mm]", fontsize=7)
     ax.tick_params(labelsize=6)
+    ax.locator_params(nbins=4)
 
 
 def case_figure(path: str, arm: str, case: str, ctl, res) -> None:
+    """Figs. 3.2/3.3/3.5/3.6-like PNG: four snapshots with the segment rings, the applied
+    actuator moments or forces (local frame, one line per segment), and the tracked component of
+    every segment against the reference of the segment the dissertation plots."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -170,6 +177,7 @@ def case_figure(path: str, arm: str, case: str, ctl, res) -> None:
 
 
 def sweep_figure(path: str, curves: list) -> None:
+    """Fig. 3.4-like PNG: node average of ||e(t)||_2 over time for every (N, dt, rho)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -193,6 +201,7 @@ def sweep_figure(path: str, curves: list) -> None:
 
 # ----- studies -----------------------------------------------------------------------------------
 def cases_study(out: str, quick: bool, figures: bool) -> list[dict]:
+    """Four cases x two arms x (law, feedforward, start) variants; NRMSE records."""
     pub = section("cosserat_tracking_ch3_1")["reported_average_NRMSE_percent"]
     records = []
     variants = [("inverse_dynamics", "bdf", True), ("inverse_dynamics", "analytic", True),
@@ -375,6 +384,7 @@ def failure_study(out: str, quick: bool, figures: bool) -> list[dict]:
 
 
 def _table(records: list[dict]) -> str:
+    """Plain-text report of the records."""
     lines = ["arm       case       comp  law               ff        start      ours NRMSE %   published %"]
     for r in records:
         if r["study"] != "cases":
