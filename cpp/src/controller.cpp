@@ -23,9 +23,8 @@ TrackingController::TrackingController(Simulator& sim, TrackingLaw law_, Feedfor
     a->assign(nn_, Vec3::Zero());
   rv0_ = ref_.v;
   ru0_ = ref_.u;
-  pt_on_.assign(2 * nn_ - 1, 1);
-  pt_nd_.assign(2 * nn_ - 1, Vec3::Zero());
-  pt_md_.assign(2 * nn_ - 1, Vec3::Zero());
+  pt_.assign(2 * nn_ - 1, PointData{Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero(),
+                                     Vec3::Zero(), 0.0, true});
   sl_n_.assign(nn_, Vec3::Zero());
   sl_m_.assign(nn_, Vec3::Zero());
   sim.add_term(this);
@@ -180,9 +179,15 @@ void TrackingController::compute_targets(bool dynamic) {
   for (int k = 0; k < 2 * nn_ - 1; ++k) {
     const int j = k / 2;
     const bool mid = (k & 1) != 0;
-    pt_on_[k] = mid ? (active[j] > 0.5 && active[j + 1] > 0.5) : active[j] > 0.5;
-    pt_nd_[k] = mid ? Vec3(0.5 * (nd_[j] + nd_[j + 1])) : nd_[j];
-    pt_md_[k] = mid ? Vec3(0.5 * (md_[j] + md_[j + 1])) : md_[j];
+    PointData& d = pt_[k];
+    d.on = mid ? (active[j] > 0.5 && active[j + 1] > 0.5) : active[j] > 0.5;
+    d.nd = mid ? Vec3(0.5 * (nd_[j] + nd_[j + 1])) : nd_[j];
+    d.md = mid ? Vec3(0.5 * (md_[j] + md_[j + 1])) : md_[j];
+    d.k_se = ws_.sec[k].k_se;
+    d.b_se = ws_.sec[k].b_se;
+    d.vstar = ws_.cache[k].vstar;
+    d.rho_j = ws_.cache[k].rho_j;
+    d.rho_a = ws_.cache[k].rho_a;
   }
   for (int j = 0; j + 1 < nn_; ++j) {
     sl_n_[j] = (nd_[j + 1] - nd_[j]) * inv_ds;
@@ -207,7 +212,8 @@ void TrackingController::add(const PointKinematics& pk, const Vec3& f_known, con
     targets_ready_ = true;
   }
   const int k = pk.point;
-  if (!pt_on_[k]) {
+  const PointData& d = pt_[k];
+  if (!d.on) {
     if (record_node >= 0) {
       f_a[record_node].setZero();
       l_a[record_node].setZero();
@@ -218,10 +224,10 @@ void TrackingController::add(const PointKinematics& pk, const Vec3& f_known, con
   const int j = k / 2;
   const bool mid = (k & 1) != 0;
   const Mat3& R = *pk.R;
-  const PointCache& c = ws_.cache[k];
   Vec3 a, b;  // local-frame loads; the applied loads are R a - f_known, R b - l_known
   if (law == TrackingLaw::Literal) {
     const SectionProps& s = ws_.sec[k];
+    const PointCache& c = ws_.cache[k];
     const double cv1 = coef(v1, k), cp1 = coef(p1, k), cv2 = coef(v2, k), cp2 = coef(p2, k);
     auto at = [&](const std::vector<Vec3>& x) -> Vec3 { return mid ? Vec3(0.5 * (x[j] + x[j + 1])) : x[j]; };
     // (3.10) as printed: f_a = R [K_m1 vbar_tt + K_v1 (vbar_t - v_t) + K_p1 (vbar - v)] - f_l - f_e
@@ -234,15 +240,12 @@ void TrackingController::add(const PointKinematics& pk, const Vec3& f_known, con
     // interval j is the node evaluation of node j (record_node >= 0); the last stage of
     // interval j - 1 is node j with record_node = -1.
     const int iv = mid ? j : ((record_node >= 0 && j < nn_ - 1) ? j : j - 1);
-    const Vec3& nd = pt_nd_[k];
-    const Vec3& md = pt_md_[k];
-    const SectionProps& s = ws_.sec[k];
     // Current local internal force from (3.8) inverted: R^T n = K_se (v - v*) + B_se v_t.
-    const Vec3 nloc = s.k_se.cwiseProduct(pk.v - c.vstar) + s.b_se.cwiseProduct(pk.vt);
+    const Vec3 nloc = d.k_se.cwiseProduct(pk.v - d.vstar) + d.b_se.cwiseProduct(pk.vt);
     // (3.1) solved for the load that gives n = R N^d, m = R M^d (closed loop (3.17));
     // p_s^ n = R (v^ R^T n).
-    a = c.rho_a * (pk.w.cross(pk.q) + pk.qt) - pk.u.cross(nd) - sl_n_[iv];
-    b = pk.w.cross(c.rho_j.cwiseProduct(pk.w)) + c.rho_j.cwiseProduct(pk.wt) - pk.u.cross(md) -
+    a = d.rho_a * (pk.w.cross(pk.q) + pk.qt) - pk.u.cross(d.nd) - sl_n_[iv];
+    b = pk.w.cross(d.rho_j.cwiseProduct(pk.w)) + d.rho_j.cwiseProduct(pk.wt) - pk.u.cross(d.md) -
         sl_m_[iv] - pk.v.cross(nloc);
     if (record_node == nn_ - 1) {
       tip_force = R * nd_[nn_ - 1];

@@ -88,8 +88,16 @@ class TrackingController : public NodeTerm {
   std::vector<Vec3> rv0_, rvt0_, rvtt0_, ru0_, rut0_, rutt0_, hvt0_, hut0_;
   double c0_pending_ = 0.0;
   std::vector<Vec3> nd_, md_;  // N^d, M^d at the nodes, local frame
-  std::vector<Vec3> pt_nd_, pt_md_, sl_n_, sl_m_;  // per evaluation point / per interval
-  std::vector<char> pt_on_;                        // actuation flag per evaluation point
+  // Everything add() needs at one evaluation point, packed (filled once per step).
+  struct PointData {
+    Vec3 nd, md;            // N^d, M^d (linear between nodes), local frame
+    Vec3 k_se, b_se, vstar; // (3.8) to recover R^T n from v, v_t
+    Vec3 rho_j;             // rho diag(J)
+    double rho_a;           // rho A
+    bool on;                // actuated
+  };
+  std::vector<PointData> pt_;
+  std::vector<Vec3> sl_n_, sl_m_;  // N^d_s, M^d_s per interval
   long seen_steps_ = -1;
   bool have_pending_ = false;
   bool static_mode_ = false;
