@@ -120,6 +120,8 @@ def test_each_case_tracks_below_one_percent_at_table_3_1_settings(case):
     rod = presets.hydrogel_arm(tapered=tapered)  # N = 80
     sim = _sim(rod, dt=0.1)
     ctl = TrackingController(sim, _ref(case, rod))
+    with pytest.raises(ValueError, match="already has"):
+        TrackingController(sim, _ref(case, rod))
     ctl.start()
     res = ctl.run(duration)
     for field, i in comps:
@@ -158,3 +160,12 @@ def test_failed_segments_get_no_actuation_and_healthy_ones_do():
         ctl.set_failed_segments([8])
     with pytest.raises(ValueError, match="node"):
         ctl.set_failed_nodes([17])
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_silicone_arm_tracks_below_one_percent(case):
+    from softarm.experiments.cosserat_tracking import component_nrmse, run_case
+
+    _ctl, res = run_case("silicone", case)  # Table 3.1 literal (E3), in air, N = 80, dt = 0.1 s
+    for field, i in CASES[case][2]:
+        assert component_nrmse(res, field, i) < 1.0, (case, field, i)

@@ -93,12 +93,16 @@ class TrackingController:
         nn = sim.rod.n_nodes
         if reference.n_nodes != nn:
             raise ValueError(f"reference has {reference.n_nodes} nodes, the rod has N+1 = {nn}")
+        if getattr(sim, "_tracking_controller", None) is not None:
+            raise ValueError("this Simulator already has a TrackingController (one per simulator: "
+                             "the controller owns the distal actuator's tip wrench)")
         self.sim = sim
         self.reference = reference
         self.n_nodes = nn
         self.segments = segment_of_nodes(nn, n_segments)
         self.n_segments = n_segments
         self._c = core.TrackingController(sim.core, law, feedforward)
+        sim._tracking_controller = self  # the C++ simulator holds a pointer to the term
         self._area0 = sim.rod.area()
         self.set_gains(v1=v1, p1=p1, v2=v2, p2=p2)
 
