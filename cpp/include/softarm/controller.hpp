@@ -40,6 +40,8 @@ struct TrackingReference {
 class TrackingController : public NodeTerm {
  public:
   // The simulator must outlive the controller; the controller registers itself with add_term.
+  // One controller per simulator: it owns the follower tip wrench (TipLoad::follower_*) and the
+  // shooting warm start (Workspace::x_last) of the inverse-dynamics law.
   TrackingController(Simulator& sim, TrackingLaw law = TrackingLaw::InverseDynamics,
                      Feedforward ff = Feedforward::Bdf);
 
@@ -48,7 +50,9 @@ class TrackingController : public NodeTerm {
   // Per-node gain coefficients of (3.11) (default 1) and the actuation mask (1 on, 0 off).
   std::vector<double> v1, p1, v2, p2, active;
   TrackingLaw law;
-  Feedforward feedforward;  // InverseDynamics only: vbar_t, vbar_tt by the BDF of the samples
+  // vbar_t, vbar_tt used by the law: the reference's own (Analytic) or the BDF (3.3) of the
+  // reference samples (Bdf, consistent with the time discretization).
+  Feedforward feedforward;
 
   // Prepare for a static solve at the current reference (c0 = 0: v^d = vbar, u^d = ubar).
   void prepare_static();
