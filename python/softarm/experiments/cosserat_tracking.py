@@ -383,6 +383,50 @@ def failure_study(out: str, quick: bool, figures: bool) -> list[dict]:
     return records
 
 
+def _bdf_error(e0: float, kv: float, kp: float, dt: float, n: int) -> np.ndarray:
+    """e_tt + kv e_t + kp e = 0 from rest at e0, implicit Euler then BDF2 (3.3); (n,)."""
+    e, e1, et, et1, out = e0, e0, 0.0, 0.0, []
+    for i in range(n):
+        c0, c1, c2 = (1 / dt, -1 / dt, 0.0) if i == 0 else (1.5 / dt, -2 / dt, 0.5 / dt)
+        he, het = c1 * e + c2 * e1, c1 * et + c2 * et1
+        en = (-(c0 * he + het) - kv * he) / (c0**2 + kv * c0 + kp)
+        e1, e, et1, et = e, en, et, c0 * en + he
+        out.append(e)
+    return np.array(out)
+
+
+def decay_study(out: str, quick: bool, figures: bool) -> list[dict]:
+    """(3.18) for a static reference from the undeformed hydrogel arm: measured error of each
+    component at the middle node against the BDF2-discretized scalar ODE and the exact
+    continuous solution."""
+    rod = presets.hydrogel_arm(tapered=True, N=40 if quick else 80)
+    dt = 0.1
+    sim = make_sim("hydrogel", rod, dt)
+    v = np.tile([0.05, -0.03, 1.1], (rod.n_nodes, 1))
+    u = np.outer(rod.s / rod.length, [12.0, -8.0, 20.0])
+    ctl = TrackingController(sim, references.constant(rod.s, v=v, u=u))
+    ctl.start(at_reference=False)
+    n = 50 if quick else 200
+    res = ctl.run(n * dt)
+    j = rod.N // 2
+    kv, kp = ctl.closed_loop_gains(j)
+    err = np.concatenate([res.v_ref - res.v, res.u_ref - res.u], axis=2)[1:, j, :]
+    e0 = np.concatenate([v[j] - [0, 0, 1], u[j]])
+    t = res.t[1:]
+    records = []
+    for c, name in enumerate(("v_x", "v_y", "v_z", "u_x", "u_y", "u_z")):
+        pred = _bdf_error(e0[c], kv[c], kp[c], dt, n)
+        l1, l2 = np.roots([1.0, kv[c], kp[c]])
+        exact = np.real(e0[c] * (l2 * np.exp(l1 * t) - l1 * np.exp(l2 * t)) / (l2 - l1))
+        records.append({"study": "decay", "component": name, "node": int(j), "dt_s": dt,
+                        "initial_error": float(e0[c]), "final_error": float(err[-1, c]),
+                        "k_v_prime_per_s": float(kv[c]), "k_p_prime_per_s2": float(kp[c]),
+                        "slow_rate_per_s": float(-max(np.real(l1), np.real(l2))),
+                        "max_dev_from_bdf2_ode_rel": float(np.max(np.abs(err[:, c] - pred)) / abs(e0[c])),
+                        "max_dev_from_continuous_ode_rel": float(np.max(np.abs(err[:, c] - exact)) / abs(e0[c]))})
+    return records
+
+
 def _table(records: list[dict]) -> str:
     """Plain-text report of the records."""
     lines = ["arm       case       comp  law               ff        start      ours NRMSE %   published %"]
@@ -392,6 +436,13 @@ def _table(records: list[dict]) -> str:
         ours = "diverged" if not r["converged"] else f"{r['nrmse_percent']:.3g}"
         lines.append(f"{r['arm']:<9s} {r['case']:<10s} {r['component']:<5s} {r['law']:<17s} "
                      f"{r['feedforward']:<9s} {r['start']:<10s} {ours:>12s}   {r['published_nrmse_percent']}")
+    lines.append("")
+    lines.append("(3.18) decay from the undeformed arm, middle node: component, e(0), e(end), "
+                 "max |e - BDF2 ODE| / e(0), max |e - continuous ODE| / e(0)")
+    for r in records:
+        if r["study"] == "decay":
+            lines.append(f"  {r['component']}  {r['initial_error']:9.3g} {r['final_error']:9.3g}  "
+                         f"{r['max_dev_from_bdf2_ode_rel']:.2e}  {r['max_dev_from_continuous_ode_rel']:.2e}")
     lines.append("")
     lines.append("sweep (shear, decaying reference, straight start): law rho N dt -> mean ||e|| or diverged")
     for r in records:
@@ -425,14 +476,15 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--json", action="store_true", help="print the records as JSON on stdout")
     ap.add_argument("--quick", action="store_true", help="short runs, small N (smoke test)")
     ap.add_argument("--no-figures", action="store_true", help="skip the figures")
-    ap.add_argument("--only", choices=("cases", "sweep", "failure"), action="append",
+    ap.add_argument("--only", choices=("cases", "decay", "sweep", "failure"), action="append",
                     help="run only these studies (repeatable)")
     args = ap.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
-    studies = args.only or ["cases", "failure", "sweep"]
+    studies = args.only or ["cases", "decay", "failure", "sweep"]
     figures = not args.no_figures
     records: list[dict] = []
-    for name, fn in (("cases", cases_study), ("failure", failure_study), ("sweep", sweep_study)):
+    for name, fn in (("cases", cases_study), ("decay", decay_study), ("failure", failure_study),
+                     ("sweep", sweep_study)):
         if name in studies:
             records += fn(args.out, args.quick, figures)
     with open(os.path.join(args.out, "cosserat_tracking.json"), "w") as fh:
