@@ -1,6 +1,7 @@
 // Mutable data of a simulation: state history, per-point caches, node outputs.
 // Allocated once at construction; a time step only reads and writes these buffers.
 #pragma once
+#include <algorithm>
 #include <vector>
 
 #include "softarm/loads.hpp"
@@ -71,6 +72,8 @@ struct Workspace {
   // time derivatives at step i.
   std::vector<SlotValues> slot_cur, slot_trial, slot_prev, slot_rate;
   std::vector<SlotHistory> hist;  // histories of the step being solved
+  // The slot holding node j's own values (the first stage of interval j; the tip slot for j = N).
+  int node_slot(int j) const { return std::min(4 * j, static_cast<int>(hist.size()) - 1); }
   static int point_of_slot(int slot) { return slot / 4 * 2 + (slot % 4 == 0 ? 0 : slot % 4 == 3 ? 2 : 1); }
 
   // Base unknowns (n(0), m(0)) of the last two solutions, for warm starts.
