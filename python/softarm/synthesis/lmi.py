@@ -24,6 +24,7 @@ is computed and must be negative; a failure raises instead of returning a bad ga
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,7 +100,7 @@ class PStep:
 
 
 def riccati_P(plant: RegulatorPlant, K: np.ndarray, gamma: float, eps: float = 1e-7,
-              which: str = "central") -> np.ndarray:
+              which: str = "central", theta: float = 0.5) -> np.ndarray:
     """P from the H-inf (bounded-real) Riccati equation of the closed loop at level gamma.
 
     With ``X = gamma P`` and ``R = gamma^2 I - D11^T D11`` the Schur complement of (2.10) is
@@ -108,8 +109,8 @@ def riccati_P(plant: RegulatorPlant, K: np.ndarray, gamma: float, eps: float = 1
     maximal (anti-stabilizing) solution X_+, and every X_- <= X <= X_+ on the segment between
     them satisfies (2.10) strictly. ``which``: ``"minimal"`` returns X_-/gamma (tight in all n
     directions, which locks the next K-step: the current K is then already K-step optimal),
-    ``"central"`` returns (X_- + X_+)/(2 gamma), an interior point like the one an interior-point
-    SDP solver returns. Raises ValueError if no stabilizing solution exists (gamma too small).
+    ``"central"`` returns (X_- + theta (X_+ - X_-)) / gamma, theta in (0, 1) (0.5: the
+    midpoint), an interior point like the one an interior-point SDP solver returns. Raises ValueError if no stabilizing solution exists (gamma too small).
     """
     Acl, B1, Ccl, D11 = plant.closed_loop(K)
     R = gamma**2 * np.eye(B1.shape[1]) - D11.T @ D11
@@ -139,7 +140,7 @@ def riccati_P(plant: RegulatorPlant, K: np.ndarray, gamma: float, eps: float = 1
     Xp = 0.5 * (Xp + Xp.T)
     if not np.all(np.isfinite(Xp)) or np.min(np.linalg.eigvalsh(Xp - Xm)) < 0:
         return Xm / gamma
-    return 0.5 * (Xm + Xp) / gamma
+    return (Xm + theta * (Xp - Xm)) / gamma
 
 
 def p_step(plant: RegulatorPlant, K: np.ndarray, margin: float = 1e-2,
@@ -151,17 +152,22 @@ def p_step(plant: RegulatorPlant, K: np.ndarray, margin: float = 1e-2,
         norm = hinf_norm(*plant.closed_loop(K))
     g = norm.gamma * (1.0 + margin)
     last = None
-    for _ in range(8):
-        for eps in (1e-7, 1e-9, 1e-11):
-            try:
-                P = riccati_P(plant, K, g, eps, which)
-            except ValueError as exc:
-                last = exc
-                continue
-            top = lmi_max_eig(plant, P, K, g)
-            if top < 0:
-                return PStep(P, g, norm, top)
-            last = ValueError(f"LMI re-check failed (max eigenvalue {top:.3e})")
+    # theta: where P sits between the minimal and maximal Riccati solutions; lightly damped
+    # loops make X_+ huge and the midpoint fails the re-check in rounding, so move toward X_-.
+    thetas = (0.5, 0.1, 0.01, 1e-3, 0.0) if which == "central" else (0.0,)
+    for _ in range(6):
+        for eps in (1e-7, 1e-9):
+            for theta in thetas:
+                try:
+                    P = riccati_P(plant, K, g, eps, "central" if theta > 0 else "minimal",
+                                  theta)
+                except ValueError as exc:
+                    last = exc
+                    break
+                top = lmi_max_eig(plant, P, K, g)
+                if top < 0:
+                    return PStep(P, g, norm, top)
+                last = ValueError(f"LMI re-check failed (max eigenvalue {top:.3e})")
         g *= 1.0 + 4.0 * margin
     raise ValueError(f"P-step failed for gamma near {norm.gamma}: {last}")
 
@@ -322,7 +328,10 @@ def _barrier_minimize(lmi: _KLMI, x0, c, lo, hi, gap_tol, stop_below=None, max_n
             Hs = H * dh[:, None] * dh[None, :]
             Hs[np.diag_indices_from(Hs)] += 1e-13
             try:
-                dx = -dh * sla.solve(Hs, dh * g, assume_a="pos", check_finite=False)
+                with warnings.catch_warnings():
+                    # ill-conditioning is expected near the optimum; the step is line-searched
+                    warnings.simplefilter("ignore", sla.LinAlgWarning)
+                    dx = -dh * sla.solve(Hs, dh * g, assume_a="pos", check_finite=False)
             except (np.linalg.LinAlgError, ValueError):
                 dx = -dh * np.linalg.lstsq(Hs, dh * g, rcond=None)[0]
             dec2 = float(-g @ dx)
@@ -448,6 +457,13 @@ def k_step(plant: RegulatorPlant, P: np.ndarray, mask: np.ndarray, K0: np.ndarra
     K[rows, cols] = x[:m]
     gamma = float(x[m])
     top = lmi_max_eig(plant, P, K, gamma)
+    # The barrier iterate is interior by Cholesky; an eigenvalue test can still round to
+    # +1e-13 on a matrix with entries ~1e4. Back gamma off until the re-check passes.
+    for i in range(12):
+        if top < 0:
+            break
+        gamma *= 1.0 + 1e-7 * 4.0**i
+        top = lmi_max_eig(plant, P, K, gamma)
     if not top < 0:
         raise ValueError(f"K-step re-check failed: max eigenvalue of (2.10) is {top:.3e}")
     return KStep(K, gamma, top, steps)
