@@ -176,3 +176,19 @@ def test_replay_feeds_a_log_back_through_the_simulated_devices(tmp_path):
     last = log.topic("/board/command")[-1].data
     assert rp.final_pwm_counts == [round(d * 4095) for d in last["pwm_duty"]]
     assert rp.final_setpoint_counts == last["pressure_counts"]
+
+
+def test_example_scenario_file_runs(tmp_path):
+    from softarm.hardware.scenario import load_scenario
+
+    s = load_scenario(REPO / "examples" / "scenarios" / "heater_pressure_step.toml")
+    assert s.rate_hz == 500 and s.n_chambers == 8 and len(s.heater) == 2
+    res = run_scenario(s, out=tmp_path / "example.mcap", duration_s=0.6)
+    assert res.fault is None and res.summary["cycles"] == 300
+    log = read_log(tmp_path / "example.mcap")
+    cmds = log.topic("/board/command")
+    assert len(cmds) == 300
+    # at t >= 0.5 s the heater step of channels 0-3 is on at 0.4
+    late = [m.data for m in cmds if m.data["t_s"] >= 0.5]
+    assert late and all(d["pwm_duty"][:4] == [0.4] * 4 for d in late)
+    assert res.board_snapshot["outputs_off"]  # the normal end leaves the rig safe too
