@@ -30,21 +30,6 @@ void ArcLength::rhs(int slot, const State& y, State& dy, int record_node) {
   const Vec3 vt = c0 * ev + h.hv, ut = c0 * eu + h.hu, qt = c0 * q + h.qh, wt = c0 * w + h.wh;
   ws_.slot_trial[slot] = SlotValues{ev, eu, q, w};
 
-  // (3.4), (3.22): f = f_l + f_e (environment, caller arrays), then per-node terms.
-  const double lam = ws_.load_scale;
-  Vec3 f = lam * c.f_body;
-  Vec3 l = lam * c.l_body;
-  if (c0 != 0.0 && ws_.has_drag) {
-    f.noalias() -= R * (ws_.env.drag * q.cwiseProduct(q.cwiseAbs()));
-  }
-  if (!terms.empty()) {
-    const Mat3 Rm = R;
-    const Vec3 pm = p;
-    const PointKinematics pk{k, 0.5 * k * model_.ds(), ws_.t, &Rm, &pm, v, u, q, w, vt, ut, qt, wt};
-    const Vec3 f_known = f, l_known = l;
-    for (NodeTerm* term : terms) term->add(pk, f_known, l_known, record_node, f, l);
-  }
-
   const Vec3 ps = R * v;
   Eigen::Map<Vec3>(dy.data()) = ps;                       // (3.2) p_s = R v
   // (3.2) R_s = R u^, column by column.
@@ -52,10 +37,44 @@ void ArcLength::rhs(int slot, const State& y, State& dy, int record_node) {
   Rs.col(0) = u.z() * R.col(1) - u.y() * R.col(2);
   Rs.col(1) = u.x() * R.col(2) - u.z() * R.col(0);
   Rs.col(2) = u.y() * R.col(0) - u.x() * R.col(1);
-  // (3.1) n_s = R rho A (w^ q + q_t) - f,  m_s = R rho (w^ J w + J w_t) - p_s^ n - l
-  Eigen::Map<Vec3>(dy.data() + 12) = R * (c.rho_a * (w.cross(q) + qt)) - f;
-  const Vec3 jw = c.rho_j.cwiseProduct(w);
-  Eigen::Map<Vec3>(dy.data() + 15) = R * (w.cross(jw) + c.rho_j.cwiseProduct(wt)) - ps.cross(n) - l;
+
+  // (3.4), (3.22): f = f_l + f_e (environment, caller arrays), then per-node terms.
+  const double lam = ws_.load_scale;
+  Vec3 f, l;
+  auto known_loads = [&]() {
+    f = lam * c.f_body;
+    l = lam * c.l_body;
+    if (c0 != 0.0 && ws_.has_drag) f.noalias() -= R * (ws_.env.drag * q.cwiseProduct(q.cwiseAbs()));
+  };
+  bool wrench_set = false;
+  if (!terms.empty()) {
+    const Mat3 Rm = R;
+    const Vec3 pm = p, qv = q, wv = w;
+    const PointKinematics pk{k, 0.5 * k * model_.ds(), ws_.t, &Rm, &pm, v, u, qv, wv, vt, ut, qt, wt};
+    Vec3 ns, ms;
+    if (terms.size() == 1 && terms[0]->wrench_derivative(pk, record_node, ns, ms)) {
+      wrench_set = true;
+      Eigen::Map<Vec3>(dy.data() + 12) = ns;
+      Eigen::Map<Vec3>(dy.data() + 15) = ms;
+      if (record_node >= 0) {  // let the term record its loads at the node
+        known_loads();
+        const Vec3 f_known = f, l_known = l;
+        terms[0]->add(pk, f_known, l_known, record_node, f, l);
+      }
+    } else {
+      known_loads();
+      const Vec3 f_known = f, l_known = l;
+      for (NodeTerm* term : terms) term->add(pk, f_known, l_known, record_node, f, l);
+    }
+  } else {
+    known_loads();
+  }
+  if (!wrench_set) {
+    // (3.1) n_s = R rho A (w^ q + q_t) - f,  m_s = R rho (w^ J w + J w_t) - p_s^ n - l
+    Eigen::Map<Vec3>(dy.data() + 12) = R * (c.rho_a * (w.cross(q) + qt)) - f;
+    const Vec3 jw = c.rho_j.cwiseProduct(w);
+    Eigen::Map<Vec3>(dy.data() + 15) = R * (w.cross(jw) + c.rho_j.cwiseProduct(wt)) - ps.cross(n) - l;
+  }
   Eigen::Map<Vec3>(dy.data() + 18) = vt - u.cross(q) + w.cross(v);  // (3.2) q_s
   Eigen::Map<Vec3>(dy.data() + 21) = ut - u.cross(w);               // (3.2) w_s
 

@@ -201,8 +201,7 @@ void TrackingController::compute_targets(bool dynamic) {
   ws_.tip.follower_moment = tip_on ? md_[nn_ - 1] : Vec3::Zero();
 }
 
-void TrackingController::add(const PointKinematics& pk, const Vec3& f_known, const Vec3& l_known,
-                             int record_node, Vec3& f, Vec3& l) {
+void TrackingController::ensure_targets() {
   if (ws_.c0 == 0.0 && !static_mode_) {  // a static solve without prepare_static()
     static_mode_ = true;
     targets_ready_ = false;
@@ -211,6 +210,33 @@ void TrackingController::add(const PointKinematics& pk, const Vec3& f_known, con
     compute_targets(false);
     targets_ready_ = true;
   }
+}
+
+int TrackingController::interval_of(int k, int record_node) const {
+  // Interval whose piecewise-linear N^d, M^d this RK4 stage belongs to: the first stage of
+  // interval j is the node evaluation of node j (record_node >= 0); the last stage of
+  // interval j - 1 is node j with record_node = -1.
+  const int j = k / 2;
+  if (k & 1) return j;
+  return (record_node >= 0 && j < nn_ - 1) ? j : j - 1;
+}
+
+bool TrackingController::wrench_derivative(const PointKinematics& pk, int record_node, Vec3& n_s,
+                                           Vec3& m_s) {
+  if (law != TrackingLaw::InverseDynamics) return false;
+  ensure_targets();
+  const PointData& d = pt_[pk.point];
+  if (!d.on) return false;  // failed actuator: the rod's own (3.1) with the known loads
+  const int iv = interval_of(pk.point, record_node);
+  const Mat3& R = *pk.R;
+  n_s = R * (pk.u.cross(d.nd) + sl_n_[iv]);
+  m_s = R * (pk.u.cross(d.md) + sl_m_[iv]);
+  return true;
+}
+
+void TrackingController::add(const PointKinematics& pk, const Vec3& f_known, const Vec3& l_known,
+                             int record_node, Vec3& f, Vec3& l) {
+  ensure_targets();
   const int k = pk.point;
   const PointData& d = pt_[k];
   if (!d.on) {
@@ -236,10 +262,7 @@ void TrackingController::add(const PointKinematics& pk, const Vec3& f_known, con
     b = c.rho_j.cwiseProduct(at(rutt0_)) + cv2 * s.b_bt.cwiseProduct(at(rut0_) - pk.ut) +
         cp2 * s.k_bt.cwiseProduct(at(ru0_) - pk.u);
   } else {
-    // Interval whose piecewise-linear N^d, M^d this RK4 stage belongs to: the first stage of
-    // interval j is the node evaluation of node j (record_node >= 0); the last stage of
-    // interval j - 1 is node j with record_node = -1.
-    const int iv = mid ? j : ((record_node >= 0 && j < nn_ - 1) ? j : j - 1);
+    const int iv = interval_of(k, record_node);
     // Current local internal force from (3.8) inverted: R^T n = K_se (v - v*) + B_se v_t.
     const Vec3 nloc = d.k_se.cwiseProduct(pk.v - d.vstar) + d.b_se.cwiseProduct(pk.vt);
     // (3.1) solved for the load that gives n = R N^d, m = R M^d (closed loop (3.17));

@@ -61,6 +61,9 @@ class TrackingController : public NodeTerm {
   void begin_step(double t, double c0) override;
   void add(const PointKinematics& k, const Vec3& f_known, const Vec3& l_known, int record_node,
            Vec3& f, Vec3& l) override;
+  // InverseDynamics fast path: with the loads of add(), (3.1) reduces to
+  // n_s = R (u^ N^d + N^d_s), m_s = R (u^ M^d + M^d_s); evaluated directly.
+  bool wrench_derivative(const PointKinematics& k, int record_node, Vec3& n_s, Vec3& m_s) override;
 
   // --- outputs of the last solve, per node ---------------------------------------------
   std::vector<Vec3> f_a, l_a;           // applied actuator force [N/m] and moment [N m/m], global
@@ -79,6 +82,8 @@ class TrackingController : public NodeTerm {
   void compute_targets(bool dynamic);
   void shift_history();
   void predict_base(const Vec3& nd0, const Vec3& md0);
+  void ensure_targets();
+  int interval_of(int k, int record_node) const;
 
   Simulator& sim_;
   const RodModel& model_;

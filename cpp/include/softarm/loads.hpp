@@ -29,8 +29,9 @@ struct PointKinematics {
   double t;       // time of the step being solved [s]
   const Mat3* R;  // orientation
   const Vec3* p;  // position [m]
-  Vec3 v, u, q, w;       // strains, velocities (local frame)
-  Vec3 vt, ut, qt, wt;   // time derivatives by the BDF formula (3.3)
+  // References to the integrator's values at this stage (valid during the call only).
+  const Vec3 &v, &u, &q, &w;       // strains, velocities (local frame)
+  const Vec3 &vt, &ut, &qt, &wt;   // time derivatives by the BDF formula (3.3)
 };
 
 // A per-node term of (3.4), e.g. an actuator or the inverse-dynamics controller (3.10).
@@ -45,6 +46,14 @@ class NodeTerm {
   // (so the term may store its output there), else -1. Must not allocate.
   virtual void add(const PointKinematics& k, const Vec3& f_known, const Vec3& l_known,
                    int record_node, Vec3& f, Vec3& l) = 0;
+  // Optional fast path for a term that prescribes the internal wrench itself (an
+  // inverse-dynamics law whose loads make n, m follow a commanded profile): return true and
+  // write n_s, m_s (global frame); (3.1) is then not evaluated at this point, and add() is
+  // called only at node evaluations, to record the loads. Used when the term is the only one.
+  virtual bool wrench_derivative(const PointKinematics& /*k*/, int /*record_node*/, Vec3& /*n_s*/,
+                                 Vec3& /*m_s*/) {
+    return false;
+  }
 };
 
 }  // namespace softarm
