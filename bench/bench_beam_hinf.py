@@ -58,7 +58,7 @@ def main(argv: list[str]) -> int:
                 res = fn(plant, mask, **kw)
                 wall = time.perf_counter() - t0
                 records.append({
-                    "algorithm": name, "N": N, "decay_rate_constraint_per_s": decay,
+                    "algorithm": name, "n_segments": N, "decay_rate_constraint_per_s": decay,
                     "wall_time_s": round(wall, 3), "init_wall_time_s": round(t_init, 3),
                     "total_wall_time_s": round(wall + t_init, 3),
                     "peak_rss_mb": round(_peak_rss_mb(), 1),

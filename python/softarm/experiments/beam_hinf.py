@@ -7,7 +7,9 @@ the Hamiltonian-bisection norm of the final controller.
 Rows: ``algorithm_1``, ``algorithm_2``, ``algorithm_3`` as in the dissertation (Section 2.1.4
 initialization, no decay constraint); ``algorithm_2_decay`` (Algorithm 2 with the decay-rate
 constraint, poles left of -alpha); ``quasi_newton_decay`` (our BFGS on the true norm, same
-decay constraint, started from the ``algorithm_2_decay`` gain).
+decay constraint, started from the ``algorithm_2_decay`` gain); ``diagonal_pd_reference``
+(a hand-built structured gain, each segment its own PD loop, showing what the printed model
+can reach); ``quasi_newton_decay_pd_start`` (our method started from that gain).
 """
 
 from __future__ import annotations
@@ -151,10 +153,18 @@ def _plot_result(res, met, path: str, title: str) -> None:
 
 
 def run(N: int, bc: str, decay_rate: float, max_iter: int, rows_per_round: int,
-        alpha: float, eps1: float, qn_time_s: float, out: str | None):
+        alpha: float, eps1: float, qn_time_s: float, out: str | None,
+        pd_gains: tuple[float, float] = (16.0, 20.0)):
     """Run all syntheses; return (records, results dict)."""
     from softarm.beam.regulator import beam_plant, response_metrics
-    from softarm.synthesis.bmi import algorithm1, algorithm2, algorithm3, initialize
+    from softarm.synthesis.bmi import (
+        SynthesisResult,
+        algorithm1,
+        algorithm2,
+        algorithm3,
+        initialize,
+    )
+    from softarm.synthesis.hinf_norm import hinf_norm
     from softarm.synthesis.plant import tridiagonal_mask
     from softarm.synthesis.quasi_newton import quasi_newton
 
@@ -197,14 +207,26 @@ def run(N: int, bc: str, decay_rate: float, max_iter: int, rows_per_round: int,
         results["quasi_newton_decay"] = quasi_newton(plant, mask, start, decay_rate=decay_rate,
                                                      restarts=4, time_limit_s=qn_time_s,
                                                      verbose=True)
+    # Reference structured gain from the modal analysis of docs/beam_hinf.md: every segment
+    # its own PD loop, K = [-kp I, -kd I] (diagonal, inside the tridiagonal set S of (2.9)).
+    K_pd = np.hstack([-pd_gains[0] * np.eye(N), -pd_gains[1] * np.eye(N)])
+    norm_pd = hinf_norm(*plant.closed_loop(K_pd))
+    results["diagonal_pd_reference"] = SynthesisResult(
+        "diagonal_pd_reference", K_pd, np.empty((0, 0)), norm_pd.gamma, float("nan"), norm_pd,
+        0, 0.0, 0.0, [], True)
+    if decay_rate > 0 and qn_time_s > 0:
+        _log(f"running quasi_newton_decay_pd_start (budget {qn_time_s:.0f} s)")
+        results["quasi_newton_decay_pd_start"] = quasi_newton(
+            plant, mask, K_pd, decay_rate=decay_rate, restarts=4, time_limit_s=qn_time_s,
+            verbose=True)
     for name, res in results.items():
         met = response_metrics(plant, res.K, T_s=section("beam_hinf_ch2_1")["T_sim_s"])
         init_time = (init_d.wall_time_s if name == "algorithm_2_decay" and init_d is not None
-                     else (0.0 if name.startswith("quasi") else init.wall_time_s))
+                     else (init.wall_time_s if name.startswith("algorithm") else 0.0))
         rec = {
             "record_type": "synthesis",
             "algorithm": name,
-            "N": N,
+            "n_segments": N,
             "bc": bc,
             "decay_rate_constraint_per_s": float(res.decay_rate_constraint),
             "gamma_certified": float(res.gamma_certified),
@@ -278,6 +300,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--eps1", type=float, default=0.5, help="Algorithm 3 bound on |Delta K|")
     ap.add_argument("--qn-time", type=float, default=60.0,
                     help="time budget of the quasi-Newton method in s (0: skip)")
+    ap.add_argument("--pd-gains", type=float, nargs=2, default=[16.0, 20.0],
+                    metavar=("KP", "KD"), help="reference diagonal PD gain [-kp I, -kd I]")
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--blas-threads", type=int, default=1,
                     help="OpenBLAS threads (1 is fastest for these small factorizations)")
@@ -295,7 +319,8 @@ def main(argv: list[str]) -> int:
     t0 = time.perf_counter()
     records = validation_records(N, out)
     qn_time = min(a.qn_time, 10.0) if a.quick else a.qn_time
-    recs, _ = run(N, a.bc, a.decay_rate, max_iter, rpr, a.alpha, a.eps1, qn_time, out)
+    recs, _ = run(N, a.bc, a.decay_rate, max_iter, rpr, a.alpha, a.eps1, qn_time, out,
+                  tuple(a.pd_gains))
     records += recs
     table = format_table(records)
     if a.out:
