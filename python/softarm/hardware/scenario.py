@@ -241,9 +241,14 @@ def run_scenario(s: Scenario, *, out: str | os.PathLike | None = None,
             srv = stack.enter_context(MotiveSimServer(src, rate_hz=s.sim_mocap_rate_hz))
             host, cport = "127.0.0.1", srv.command_port
         else:
-            host, _, p = s.mocap.rpartition(":")
-            cport = int(p) if p else 1510
-            host = host or s.mocap
+            host, sep, p = s.mocap.rpartition(":")
+            if not sep:  # "192.168.1.10": Motive's default command port
+                host, p = s.mocap, "1510"
+            try:
+                cport = int(p)
+            except ValueError:
+                raise ValueError(f"devices.mocap must be 'sim' or 'host[:command_port]', got "
+                                 f"{s.mocap!r}") from None
         board = stack.enter_context(PwmBoard(port, reply_timeout_s=s.serial_timeout_s,
                                              n_pressure=s.n_chambers))
         board.set_watchdog(s.watchdog_ms)
