@@ -192,3 +192,23 @@ def test_example_scenario_file_runs(tmp_path):
     late = [m.data for m in cmds if m.data["t_s"] >= 0.5]
     assert late and all(d["pwm_duty"][:4] == [0.4] * 4 for d in late)
     assert res.board_snapshot["outputs_off"]  # the normal end leaves the rig safe too
+
+
+def test_scenario_against_separately_running_devices(tmp_path):
+    """The path a real rig takes: a serial port and a Motive address instead of "sim"."""
+    from softarm.hardware.board_sim import SimBoard
+    from softarm.hardware.motive_sim import MotiveSimServer, pcc_arm_source
+
+    with SimBoard() as board, MotiveSimServer(pcc_arm_source(), rate_hz=240.0) as srv:
+        data = json.loads(_scenario_file(tmp_path, duration_s=0.5).read_text())
+        data["devices"] = {"board": board.port, "mocap": f"127.0.0.1:{srv.command_port}",
+                           "loadcell": "none"}
+        res = run_scenario(parse_scenario(data), out=tmp_path / "ext.mcap")
+        assert res.fault is None and res.board_snapshot is None
+        snap = board.snapshot()
+        assert snap["applied_commands"] >= 100 and snap["outputs_off"]  # safe at the end
+    log = read_log(tmp_path / "ext.mcap")
+    assert len(log.topic("/mocap/frame")) >= 100 and not log.topic("/loadcell/force")
+    with pytest.raises(ValueError, match="devices.mocap"):
+        data["devices"]["mocap"] = "127.0.0.1:port"
+        run_scenario(parse_scenario(data), out=tmp_path / "bad.mcap")
