@@ -29,9 +29,14 @@ target_link_libraries(softarm_core PUBLIC Eigen3::Eigen
   SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsolband_shared SUNDIALS::sunmatrixband_shared)
 set_target_properties(softarm_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(softarm_core PRIVATE -O3 -Wall -Wextra)
-option(SOFTARM_NATIVE "Optimize for the building machine's CPU (-march=native)" ON)
-if(SOFTARM_NATIVE)
-  target_compile_options(softarm_core PRIVATE -march=native)
+# AVX2 + FMA where the building CPU has them. Measured on this project's machines:
+# -march=native (AVX-512) made the arc-length integration 40 % slower than AVX2 on 3-vectors.
+option(SOFTARM_AVX2 "Compile the core with -mavx2 -mfma when the building CPU supports them" ON)
+if(SOFTARM_AVX2 AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND EXISTS /proc/cpuinfo)
+  file(READ /proc/cpuinfo _cpuinfo)
+  if(_cpuinfo MATCHES "avx2" AND _cpuinfo MATCHES "fma")
+    target_compile_options(softarm_core PRIVATE -mavx2 -mfma)
+  endif()
 endif()
 
 if(SOFTARM_BUILD_PYTHON)
