@@ -105,6 +105,15 @@ RodModel make_model(double length, int N, const std::string& shape, Vec1 dim_a, 
   return RodModel(s);
 }
 
+nb::ndarray<nb::numpy, double> node_rates(const Simulator& s, bool curvature) {
+  std::vector<Vec3> a(s.model().n_nodes());
+  for (size_t j = 0; j < a.size(); ++j) {
+    const int jj = static_cast<int>(j);
+    a[j] = curvature ? s.u_t(jj) : s.v_t(jj);
+  }
+  return vec_rows(a);
+}
+
 nb::dict report_dict(const SolveReport& r) {
   nb::dict d;
   d["converged"] = r.converged;
@@ -231,14 +240,6 @@ NB_MODULE(_core, m) {
       .def_prop_ro("w", [](Simulator& s) { return vec_rows(s.workspace().cur.w); }, nb::rv_policy::move)
       .def_prop_ro("n", [](Simulator& s) { return vec_rows(s.workspace().cur.n); }, nb::rv_policy::move)
       .def_prop_ro("m", [](Simulator& s) { return vec_rows(s.workspace().cur.m); }, nb::rv_policy::move)
-      .def_prop_ro("v_t", [](Simulator& s) {
-        std::vector<Vec3> a(s.model().n_nodes());
-        for (size_t j = 0; j < a.size(); ++j) a[j] = s.v_t(static_cast<int>(j));
-        return vec_rows(a);
-      }, nb::rv_policy::move)
-      .def_prop_ro("u_t", [](Simulator& s) {
-        std::vector<Vec3> a(s.model().n_nodes());
-        for (size_t j = 0; j < a.size(); ++j) a[j] = s.u_t(static_cast<int>(j));
-        return vec_rows(a);
-      }, nb::rv_policy::move);
+      .def_prop_ro("v_t", [](Simulator& s) { return node_rates(s, false); }, nb::rv_policy::move)
+      .def_prop_ro("u_t", [](Simulator& s) { return node_rates(s, true); }, nb::rv_policy::move);
 }

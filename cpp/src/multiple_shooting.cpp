@@ -1,13 +1,11 @@
 #include "softarm/multiple_shooting.hpp"
 
-#include <kinsol/kinsol.h>
-#include <nvector/nvector_serial.h>
-#include <sunlinsol/sunlinsol_dense.h>
-#include <sunmatrix/sunmatrix_dense.h>
-
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <vector>
+
+#include "kinsol_newton.hpp"
 
 namespace softarm {
 namespace {
@@ -30,10 +28,7 @@ Vec3 vee_skew(const Mat3& A) {  // 0.5 vee(A - A^T): small-angle rotation error
 struct MultipleShootingSolver::Impl {
   MultipleShootingOptions opt;
   SUNContext ctx = nullptr;
-  N_Vector u = nullptr, scale = nullptr, fbase = nullptr;
-  SUNMatrix J = nullptr;
-  SUNLinearSolver LS = nullptr;
-  void* kmem = nullptr;
+  std::unique_ptr<KinsolNewton> kin;
   int n = 0, M = 0, N = 0;
   std::vector<int> jb;         // segment boundaries (node indices), M + 1 entries
   std::vector<Mat3> Rbar;      // reference rotations of the interior shooting nodes
@@ -124,23 +119,13 @@ struct MultipleShootingSolver::Impl {
 
   explicit Impl(const MultipleShootingOptions& o) : opt(o) { SUNContext_Create(nullptr, &ctx); }
 
-  void free_kinsol() {
-    if (kmem) KINFree(&kmem);
-    if (LS) SUNLinSolFree(LS);
-    if (J) SUNMatDestroy(J);
-    for (N_Vector* v : {&u, &scale, &fbase})
-      if (*v) N_VDestroy(*v), *v = nullptr;
-    LS = nullptr;
-    J = nullptr;
-  }
   ~Impl() {
-    free_kinsol();
+    kin.reset();
     SUNContext_Free(&ctx);
   }
 
   void prepare(int n_intervals) {  // sizes depend on N: allocate on first use only
-    if (n_intervals == N && kmem) return;
-    free_kinsol();
+    if (n_intervals == N && kin) return;
     N = n_intervals;
     M = opt.segments > 0 ? opt.segments : std::clamp(N / 5, 2, 8);
     M = std::clamp(M, 1, N);
@@ -153,23 +138,7 @@ struct MultipleShootingSolver::Impl {
     scratch_u.assign(n, 0.0);
     scratch_u0.assign(n, 0.0);
     scratch_f.assign(n, 0.0);
-    u = N_VNew_Serial(n, ctx);
-    scale = N_VNew_Serial(n, ctx);
-    N_VConst(1.0, scale);
-    J = SUNDenseMatrix(n, n, ctx);
-    LS = SUNLinSol_Dense(u, J, ctx);
-    kmem = KINCreate(ctx);
-    KINInit(kmem, residual_cb, u);
-    KINSetUserData(kmem, this);
-    KINSetLinearSolver(kmem, LS, J);
-    KINSetJacFn(kmem, jac_cb);
-    KINSetFuncNormTol(kmem, opt.tol);
-    KINSetScaledStepTol(kmem, 1e-15);
-    KINSetNumMaxIters(kmem, opt.max_iterations);
-    KINSetMaxSetupCalls(kmem, 1);
-    KINSetMaxNewtonStep(kmem, 1e8);
-    KINSetPrintLevel(kmem, 0);
-    KINSetErrHandlerFn(kmem, [](int, const char*, const char*, char*, void*) {}, nullptr);
+    kin = std::make_unique<KinsolNewton>(ctx, n, residual_cb, jac_cb, this, opt.tol, opt.max_iterations);
   }
 };
 
@@ -187,7 +156,7 @@ SolveReport MultipleShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 
   const double qc = L * std::max(ws.c0, 1.0), wc = std::max(ws.c0, 1.0);
   // Scales and the initial guess: the base unknowns as given, the interior shooting nodes
   // from the last committed state (rotations relative to it).
-  double* U = N_VGetArrayPointer(s.u);
+  double* U = s.kin->data();
   for (int i = 0; i < 6; ++i) {
     s.sc[i] = 1.0;
     U[i] = x[i];
@@ -211,10 +180,9 @@ SolveReport MultipleShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 
   std::copy(U, U + s.n, U0.begin());
   for (int attempt = 0; attempt < 2 && !ok; ++attempt) {
     std::copy(U0.begin(), U0.end(), U);
-    flag = KINSol(s.kmem, s.u, attempt == 0 ? KIN_NONE : KIN_LINESEARCH, s.scale, s.scale);
-    KINGetNumNonlinSolvIters(s.kmem, &iters);
+    flag = s.kin->solve(attempt == 1, &iters);
     total += iters;
-    ok = flag == KIN_SUCCESS || flag == KIN_INITIAL_GUESS_OK;
+    ok = KinsolNewton::ok(flag);
   }
   for (int i = 0; i < 6; ++i) x[i] = U[i];
   // Record the node states of the returned point with one sweep over all segments.

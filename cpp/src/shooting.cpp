@@ -1,9 +1,8 @@
 #include "softarm/shooting.hpp"
 
-#include <kinsol/kinsol.h>
-#include <nvector/nvector_serial.h>
-#include <sunlinsol/sunlinsol_dense.h>
-#include <sunmatrix/sunmatrix_dense.h>
+#include <memory>
+
+#include "kinsol_newton.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -17,10 +16,7 @@ using Mat6 = Eigen::Matrix<double, 6, 6>;
 struct ShootingSolver::Impl {
   ShootingOptions opt;
   SUNContext ctx = nullptr;
-  N_Vector u = nullptr, scale = nullptr;
-  SUNMatrix J = nullptr;
-  SUNLinearSolver LS = nullptr;
-  void* kmem = nullptr;
+  std::unique_ptr<KinsolNewton> kin;
   ArcLength* ode = nullptr;
   Vec6 last_x, last_r;
   int evals = 0;
@@ -80,43 +76,19 @@ struct ShootingSolver::Impl {
 
   explicit Impl(const ShootingOptions& o) : opt(o) {
     SUNContext_Create(nullptr, &ctx);
-    u = N_VNew_Serial(6, ctx);
-    scale = N_VNew_Serial(6, ctx);
-    N_VConst(1.0, u);
-    N_VConst(1.0, scale);
-    J = SUNDenseMatrix(6, 6, ctx);
-    LS = SUNLinSol_Dense(u, J, ctx);
-    kmem = KINCreate(ctx);
-    KINInit(kmem, residual_cb, u);
-    KINSetUserData(kmem, this);
-    KINSetLinearSolver(kmem, LS, J);
-    KINSetJacFn(kmem, jac_cb);
-    KINSetFuncNormTol(kmem, opt.tol);
-    KINSetScaledStepTol(kmem, 1e-15);
-    KINSetNumMaxIters(kmem, opt.max_iterations);
-    KINSetMaxSetupCalls(kmem, 1);
-    // The default cap is 1000 |u0|, i.e. 1 for a zero guess: too small for a first load step.
-    KINSetMaxNewtonStep(kmem, 1e8);
-    KINSetPrintLevel(kmem, 0);
-    KINSetErrHandlerFn(kmem, [](int, const char*, const char*, char*, void*) {}, nullptr);
+    kin = std::make_unique<KinsolNewton>(ctx, 6, residual_cb, jac_cb, this, opt.tol, opt.max_iterations);
   }
   ~Impl() {
-    KINFree(&kmem);
-    SUNLinSolFree(LS);
-    SUNMatDestroy(J);
-    N_VDestroy(u);
-    N_VDestroy(scale);
+    kin.reset();
     SUNContext_Free(&ctx);
   }
 
   int run(bool fresh, bool line_search, const Vec6& x0, long* iters) {
-    double* ud = N_VGetArrayPointer(u);
+    double* ud = kin->data();
     for (int i = 0; i < 6; ++i) ud[i] = x0[i];
     if (fresh) need_fd = true;
     have_prev = false;  // the residual changed with the step: no secant pair across steps
-    const int flag = KINSol(kmem, u, line_search ? KIN_LINESEARCH : KIN_NONE, scale, scale);
-    KINGetNumNonlinSolvIters(kmem, iters);
-    return flag;
+    return kin->solve(line_search, iters);
   }
 };
 
@@ -140,13 +112,13 @@ SolveReport ShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x
     if (attempt == 1 && fresh) continue;  // attempt 0 already had a fresh Jacobian
     flag = s.run(plan_fresh[attempt], plan_ls[attempt], x0, &iters);
     total_iters += iters;
-    ok = flag == KIN_SUCCESS || flag == KIN_INITIAL_GUESS_OK;
+    ok = KinsolNewton::ok(flag);
   }
   s.solves_since_fd = s.fd_this_solve ? 0 : s.solves_since_fd + 1;
   if (total_iters > s.opt.refresh_after || !ok ||
       (s.opt.refresh_every > 0 && s.solves_since_fd >= s.opt.refresh_every))
     s.need_fd = true;
-  double* ud = N_VGetArrayPointer(s.u);
+  const double* ud = s.kin->data();
   for (int i = 0; i < 6; ++i) x[i] = ud[i];
 
   SolveReport rep;
