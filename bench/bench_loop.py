@@ -120,6 +120,7 @@ def run_rate(rate_hz: float, duration_s: float, info: dict, *, realtime: bool, c
            "logging": bool(log_path)}
     rec.update(stats.summary())
     rec.update(mocap_frames=counters["frames"], board_replies=counters["replies"],
+               board_rejected=board.stats.rejected,
                board_stale_replies=board.stats.stale_replies,
                board_tx_skipped=counters["tx_skipped"])
     if rate_hz == 1000:

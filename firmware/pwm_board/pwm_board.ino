@@ -265,6 +265,7 @@ static void handleFrame(const uint8_t *raw, uint8_t n) {
   const uint8_t *payload = raw + 4;
   uint8_t plen = n - 6;
   if (type == HELLO) {  // answered in any version: READY tells the host ours
+    have_seq = false;    // a new host session: its sequence numbers begin afresh
     last_valid_ms = millis();
     sendReady(seq);
     return;

@@ -348,3 +348,16 @@ def test_pipelined_writes_never_block_on_a_hung_board(sim, board):
         board.check_timeout()
     time.sleep(0.3)
     assert sim.snapshot()["outputs_off"] and sim.snapshot()["watchdog_trips"] == 1
+
+
+def test_a_new_host_session_starts_its_sequence_afresh(sim):
+    """A second driver (a new process) starts at seq 1 again; HELLO opens a new session on the
+    board, so its commands are applied rather than refused as stale."""
+    with PwmBoard(sim.port) as first:
+        for _ in range(300):
+            assert first.set_outputs(np.full(16, 0.2), [0] * 8).result == bp.RESULT_OK
+    assert sim.snapshot()["last_seq"] >= 300
+    with PwmBoard(sim.port) as second:
+        st_ = second.set_outputs(np.full(16, 0.6), [0] * 8)
+        assert st_.result == bp.RESULT_OK and st_.ack_seq < 10
+    assert sim.snapshot()["pwm"] == [round(0.6 * 4095)] * 16 and sim.snapshot()["rx_stale"] == 0

@@ -9,7 +9,8 @@ All integers are little-endian. ``crc`` is CRC-16/XMODEM over version..payload (
 resynchronise after line noise. ``seq`` is chosen by the host and increases by one per command
 (mod 2**16); the board applies a command only if its ``seq`` is newer than the last one applied, so
 a delayed, reordered or duplicated frame never overrides a newer set-point, and every reply echoes
-the ``seq`` it answers.
+the ``seq`` it answers. HELLO (sent by the host when it connects) and a reset start a new
+session: the board forgets the last sequence number, so a new host process may start again at 1.
 
 Host -> board messages::
 

@@ -293,7 +293,9 @@ class SimBoard:
     def _handle(self, f: bp.Frame) -> None:
         now = time.monotonic()
         if f.type == bp.HELLO:
-            # HELLO is answered whatever its version: READY tells the host which version we speak
+            # HELLO is answered whatever its version: READY tells the host which version we
+            # speak. It also starts a new host session, whose sequence numbers begin afresh.
+            self.last_seq = None
             self._last_valid = now
             self._send(bp.READY, f.seq, self._ready_payload())
             return

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .board_protocol import N_PWM
+from .board_protocol import N_PWM, RESULT_OUT_OF_RANGE
 from .faults import CommandOutOfRange
 
 
@@ -283,6 +283,10 @@ def run_scenario(s: Scenario, *, out: str | os.PathLike | None = None,
                 logger.log("/mocap/frame", frame_to_message(f))
             monitor.update(frames)
             for st in board.poll():
+                if st.result == RESULT_OUT_OF_RANGE:
+                    # the firmware refused a command and switched everything off
+                    raise CommandOutOfRange(f"board refused command seq {st.ack_seq} as out "
+                                            f"of range")
                 logger.log("/board/status", {
                     "ack_seq": st.ack_seq, "result": st.result, "flags": st.flags,
                     "pressure_pa": regs.to_pa(st.pressure_adc).reshape(-1),
