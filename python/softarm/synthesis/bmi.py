@@ -117,9 +117,10 @@ def initialize(plant: RegulatorPlant, mask: np.ndarray, decay_rate: float = 0.0,
             else:
                 ks = k_step(work, P, cur, K, gain_bound=gain_bound)
         except ValueError as exc:
-            raise ValueError(f"mask cannot stabilize plant {plant.name!r} from this start: "
-                             f"initialization round {rnd} ({n_fixed} structured rows): "
-                             f"{exc}") from exc
+            raise ValueError(f"Section 2.1.4 initialization of {plant.name!r} failed at round "
+                             f"{rnd} ({n_fixed} structured rows): no admissible K satisfies "
+                             f"(2.10) with the P of the previous round ({exc}); try another "
+                             f"rows_per_round") from exc
         K = ks.K
         history.append({"iteration": rnd, "step": "K", "gamma": ks.gamma_lmi})
         ps = _p_step_or_fail(work, K, plant.name)

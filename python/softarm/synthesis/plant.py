@@ -140,11 +140,12 @@ def check_mask(plant: RegulatorPlant, mask: np.ndarray, alpha: float = 0.0,
     if mask.shape != (plant.nu, plant.n):
         raise ValueError(f"mask must have shape {(plant.nu, plant.n)} (nu, n), got {mask.shape}")
     ev0 = np.linalg.eigvals(plant.A)
-    bad = ev0[ev0.real >= -alpha]
+    scale = max(1.0, float(np.linalg.norm(plant.A, 2)))
+    # marginal modes (rounded to Re ~ -1e-13) count: a fixed mode on the axis is not stabilized
+    bad = ev0[ev0.real >= -alpha - 1e-9 * scale]
     if bad.size == 0:
         return mask
     rng = np.random.default_rng(seed)
-    scale = max(1.0, float(np.linalg.norm(plant.A, 2)))
     fixed = bad
     for _ in range(3):
         K = np.where(mask, rng.standard_normal(mask.shape), 0.0) * scale
