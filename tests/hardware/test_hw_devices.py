@@ -183,3 +183,16 @@ def test_sim_devices_streams_a_recorded_log(tmp_path):
         p.stderr.close()
     assert [(f.frame_number, f.rigid_bodies) for f in got] == [
         (f.frame_number, f.rigid_bodies) for f in frames]
+
+
+def test_camera_read_times_out_on_a_stalled_stream():
+    cal = Calibration(1e-4, 1e-4, (320.0, 240.0))
+    # the stream sends 3 frames, then keeps the connection open without sending anything
+    with SimCamera(lambda k, t: render_marker((0.0, 0.0), cal), fps=30.0, max_frames=3,
+                   stall_s=10.0) as cam, CameraTracker(cam.url, cal, timeout_s=1.0) as tracker:
+        t0 = time.monotonic()
+        with pytest.raises(OSError, match="returned no frame"):
+            for _ in range(10):
+                tracker.read()
+        assert tracker.frames <= 3
+        assert time.monotonic() - t0 < 6.0

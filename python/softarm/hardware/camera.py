@@ -120,12 +120,14 @@ class MarkerTracker:
 class CameraTracker:
     """OpenCV capture + MarkerTracker + Calibration: tip position in metres per frame.
 
-    ``source`` is a device index (0 = first webcam) or a URL (e.g. SimCamera.url).
+    ``source`` is a device index (0 = first webcam) or a URL (e.g. SimCamera.url); for a URL,
+    opening and each read give up after ``timeout_s`` seconds.
     """
 
     def __init__(self, source: int | str, calibration: Calibration,
-                 tracker: MarkerTracker | None = None) -> None:
+                 tracker: MarkerTracker | None = None, timeout_s: float = 5.0) -> None:
         self.source = source
+        self.timeout_s = float(timeout_s)
         self.calibration = calibration
         self.tracker = tracker or MarkerTracker()
         self._cap = None
@@ -136,7 +138,14 @@ class CameraTracker:
         """Open the capture; raises OSError with the source if it cannot be opened."""
         import cv2
 
-        self._cap = cv2.VideoCapture(self.source)
+        if isinstance(self.source, str):
+            # network streams: bounded open and read, so a dead camera cannot hang the caller
+            ms = int(self.timeout_s * 1000)
+            self._cap = cv2.VideoCapture(self.source, cv2.CAP_FFMPEG,
+                                         [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms,
+                                          cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms])
+        else:
+            self._cap = cv2.VideoCapture(self.source)
         if not self._cap.isOpened():
             self._cap = None
             raise OSError(f"cannot open camera {self.source!r}")
@@ -212,12 +221,15 @@ class SimCamera:
 
     ``frame_fn(k, t_s) -> BGR image`` renders frame k at time t; ``fps`` sets the rate. Every
     client connection gets its own stream starting at frame 0. ``url`` is for cv2.VideoCapture.
+    After ``max_frames`` frames the connection is held open silently for ``stall_s`` seconds
+    (a stalled camera, for timeout tests).
     """
 
     def __init__(self, frame_fn: Callable[[int, float], np.ndarray], fps: float = 30.0,
                  host: str = "127.0.0.1", port: int = 0, jpeg_quality: int = 95,
-                 max_frames: int | None = None) -> None:
+                 max_frames: int | None = None, stall_s: float = 0.0) -> None:
         self.frame_fn = frame_fn
+        self.stall_s = float(stall_s)
         self.fps = float(fps)
         self.jpeg_quality = int(jpeg_quality)
         self.max_frames = max_frames
@@ -272,6 +284,8 @@ class SimCamera:
             delay = t0 + k * period - time.monotonic()
             if delay > 0:
                 self._stop.wait(delay)
+        # a stalled camera: the connection stays open but no frame comes
+        self._stop.wait(self.stall_s)
 
     def start(self) -> Self:
         """Serve in a background thread. Returns self."""
