@@ -172,6 +172,7 @@ class MotiveSimServer:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._lock = threading.Lock()
+        self._version_lock = threading.Lock()
         self.done = threading.Event()
         self._models_changed = False
 
@@ -240,25 +241,28 @@ class MotiveSimServer:
             precision_frac=k & 0xFFFFFFFF, params=params)
 
     def _send_frame(self, frame: nn.MocapFrame) -> None:
-        pkt = nn.make_packet(nn.NAT_FRAMEOFDATA, nn.pack_frame(frame, self.version))
-        if self.keep_sent:  # recorded before sending, so a fast client never sees it first
-            if tuple(self.version) < (4, 1):
-                # the precision time stamp exists on the wire only from NatNet 4.1
-                frame = replace(frame, precision_s=0, precision_frac=0)
-            self.sent.append(frame)
-        if self.multicast:
-            self._mc.sendto(pkt, (self.multicast_group, self.data_port))
-        else:
-            now = time.monotonic()
-            with self._lock:
-                for addr, seen in list(self.clients.items()):
-                    if now - seen > self.client_timeout_s:
-                        del self.clients[addr]  # no keep-alive: Motive forgets the client
-                        continue
-                    try:
-                        self._cmd.sendto(pkt, addr)
-                    except OSError:
-                        del self.clients[addr]
+        # Packed and sent under the version lock: a Bitstream switch waits for a frame in
+        # flight, so every frame sent after the switch is acknowledged is in the new version.
+        with self._version_lock:
+            pkt = nn.make_packet(nn.NAT_FRAMEOFDATA, nn.pack_frame(frame, self.version))
+            if self.keep_sent:  # recorded before sending, so a fast client never sees it first
+                if tuple(self.version) < (4, 1):
+                    # the precision time stamp exists on the wire only from NatNet 4.1
+                    frame = replace(frame, precision_s=0, precision_frac=0)
+                self.sent.append(frame)
+            if self.multicast:
+                self._mc.sendto(pkt, (self.multicast_group, self.data_port))
+            else:
+                now = time.monotonic()
+                with self._lock:
+                    for addr, seen in list(self.clients.items()):
+                        if now - seen > self.client_timeout_s:
+                            del self.clients[addr]  # no keep-alive: Motive forgets the client
+                            continue
+                        try:
+                            self._cmd.sendto(pkt, addr)
+                        except OSError:
+                            del self.clients[addr]
         self.frames_sent += 1
 
     def _streaming(self) -> bool:
@@ -343,7 +347,9 @@ class MotiveSimServer:
         if parts[0] == "Bitstream" and len(parts) == 2 and not self.multicast:
             try:
                 major, minor = (int(x) for x in parts[1].split(".")[:2])
-                self.version = nn.check_version((major, minor))
+                version = nn.check_version((major, minor))
+                with self._version_lock:
+                    self.version = version
             except (ValueError, nn.UnsupportedVersion):
                 return -1
             return 0
