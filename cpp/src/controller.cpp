@@ -62,24 +62,27 @@ void TrackingController::closed_loop_gains(int j, double* kv6, double* kp6) cons
 void TrackingController::shift_history() {
   // The step solved last was committed: its values become history (BDF (3.3) applied to v_t,
   // and to the reference samples).
+  std::swap(vt2_, vt1_);
+  std::swap(ut2_, ut1_);
   for (int j = 0; j < nn_; ++j) {
-    vt2_[j] = vt1_[j];
-    ut2_[j] = ut1_[j];
-    vt1_[j] = ws_.slot_rate[ws_.node_slot(j)].ev;
-    ut1_[j] = ws_.slot_rate[ws_.node_slot(j)].eu;
-    vtt1_[j] = c0_pending_ * ws_.slot_rate[ws_.node_slot(j)].ev + hvt0_[j];
-    utt1_[j] = c0_pending_ * ws_.slot_rate[ws_.node_slot(j)].eu + hut0_[j];
-    rv2_[j] = rv1_[j];
-    ru2_[j] = ru1_[j];
-    rv1_[j] = rv0_[j];
-    ru1_[j] = ru0_[j];
-    rvt2_[j] = rvt1_[j];
-    rut2_[j] = rut1_[j];
-    rvt1_[j] = rvt0_[j];
-    rut1_[j] = rut0_[j];
-    rvtt1_[j] = rvtt0_[j];
-    rutt1_[j] = rutt0_[j];
+    const SlotValues& rate = ws_.slot_rate[ws_.node_slot(j)];
+    vt1_[j] = rate.ev;
+    ut1_[j] = rate.eu;
+    vtt1_[j] = c0_pending_ * rate.ev + hvt0_[j];
+    utt1_[j] = c0_pending_ * rate.eu + hut0_[j];
   }
+  // Shift the reference samples by swapping buffers (no allocation); the *0_ arrays are
+  // recomputed by compute_targets before use.
+  std::swap(rv2_, rv1_);
+  std::swap(rv1_, rv0_);
+  std::swap(ru2_, ru1_);
+  std::swap(ru1_, ru0_);
+  std::swap(rvt2_, rvt1_);
+  std::swap(rvt1_, rvt0_);
+  std::swap(rut2_, rut1_);
+  std::swap(rut1_, rut0_);
+  std::swap(rvtt1_, rvtt0_);
+  std::swap(rutt1_, rutt0_);
 }
 
 void TrackingController::predict_base(const Vec3& nd0, const Vec3& md0) {
@@ -183,12 +186,15 @@ void TrackingController::compute_targets(bool dynamic) {
     d.on = mid ? (active[j] > 0.5 && active[j + 1] > 0.5) : active[j] > 0.5;
     d.nd = mid ? Vec3(0.5 * (nd_[j] + nd_[j + 1])) : nd_[j];
     d.md = mid ? Vec3(0.5 * (md_[j] + md_[j + 1])) : md_[j];
-    d.k_se = ws_.sec[k].k_se;
-    d.b_se = ws_.sec[k].b_se;
-    d.vstar = ws_.cache[k].vstar;
-    d.rho_j = ws_.cache[k].rho_j;
-    d.rho_a = ws_.cache[k].rho_a;
+    if (sections_seen_ != ws_.sections_version) {  // section data change only with the area
+      d.k_se = ws_.sec[k].k_se;
+      d.b_se = ws_.sec[k].b_se;
+      d.vstar = ws_.cache[k].vstar;
+      d.rho_j = ws_.cache[k].rho_j;
+      d.rho_a = ws_.cache[k].rho_a;
+    }
   }
+  sections_seen_ = ws_.sections_version;
   for (int j = 0; j + 1 < nn_; ++j) {
     sl_n_[j] = (nd_[j + 1] - nd_[j]) * inv_ds;
     sl_m_[j] = (md_[j + 1] - md_[j]) * inv_ds;

@@ -45,6 +45,7 @@ void Simulator::update_sections() {
     ws_.sec[k] = model_.section(k, sc);
   }
   ws_.sections_dirty = false;
+  ws_.sections_version++;
 }
 
 void Simulator::fill_caches(bool with_history) {

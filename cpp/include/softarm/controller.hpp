@@ -108,6 +108,7 @@ class TrackingController : public NodeTerm {
   std::vector<PointData> pt_;
   std::vector<Vec3> sl_n_, sl_m_;  // N^d_s, M^d_s per interval
   long seen_steps_ = -1;
+  long sections_seen_ = -1;  // Workspace::sections_version of the section data in pt_
   bool have_pending_ = false;
   bool static_mode_ = false;
   bool targets_ready_ = false;

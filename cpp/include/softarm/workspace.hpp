@@ -81,6 +81,7 @@ struct Workspace {
   Eigen::Matrix<double, 6, 1> x_prev = Eigen::Matrix<double, 6, 1>::Zero();
   Eigen::Matrix<double, 6, 1> x_prev2 = Eigen::Matrix<double, 6, 1>::Zero();
   bool sections_dirty = true;
+  long sections_version = 0;  // incremented whenever sec[] is recomputed
   bool use_extrapolation = false;  // warm-start predictor choice, see Simulator::step
   double c0_last_solve = 0.0;
   bool has_drag = false;  // env.drag != 0, refreshed per step
