@@ -5,7 +5,7 @@ Prints a JSON list of flat records: case, N, dt_s, us_per_step, us_per_integrati
 integrations_per_step, overhead_ratio (closed-loop time / open-loop time, per step and per
 arc-length integration). Target: the controller adds less than 30 % to a step.
 
-    PYTHONPATH=python python bench/bench_tracking.py [--steps 600] [--repeats 3]
+    PYTHONPATH=python python bench/bench_tracking.py [--steps 600] [--repeats 7]
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ def _time_core_advance(sim: Simulator, steps: int) -> tuple[float, int]:
     return time.perf_counter() - t0, int(evals)
 
 
-def bench(N: int = 80, dt: float = 0.1, steps: int = 600, repeats: int = 3) -> list[dict]:
+def bench(N: int = 80, dt: float = 0.1, steps: int = 600, repeats: int = 7) -> list[dict]:
     """Best-of-``repeats`` timings of ``steps`` steps for each case; returns the records."""
     out = []
 
@@ -111,7 +111,29 @@ def bench(N: int = 80, dt: float = 0.1, steps: int = 600, repeats: int = 3) -> l
         rec["overhead_ratio"] = rec["us_per_step"] / open_rec["us_per_step"]
         rec["overhead_ratio_per_integration"] = rec["us_per_integration"] / open_rec["us_per_integration"]
         rec["target_overhead_ratio"] = 1.3
+    out.append(interleaved(N, dt, rounds=20 * repeats))
     return out
+
+
+def interleaved(N: int, dt: float, rounds: int = 140, block: int = 10) -> dict:
+    """Open loop and closed loop (static reference) stepped in alternating blocks of ``block``
+    steps; the ratio of the median block times is robust to the machine's slow drifts."""
+    open_sim = _sim(N, dt)
+    closed_sim = _sim(N, dt)
+    rod = closed_sim.rod
+    ctl = TrackingController(closed_sim, references.constant(rod.s, u=np.outer(
+        rod.s / rod.length, [15.0, -20.0, 0.0])))
+    ctl.start()
+    ctl.step()
+    t_open, t_closed = [], []
+    for _ in range(rounds):
+        t_open.append(_time_core_advance(open_sim, block)[0])
+        t_closed.append(_time_core_advance(closed_sim, block)[0])
+    mo, mc = float(np.median(t_open)), float(np.median(t_closed))
+    return {"case": "controller_overhead_interleaved", "N": N, "dt_s": dt,
+            "steps": rounds * block, "open_us_per_step_median": 1e6 * mo / block,
+            "us_per_step": 1e6 * mc / block, "overhead_ratio": mc / mo,
+            "target_overhead_ratio": 1.3}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -119,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--N", type=int, default=80)
     ap.add_argument("--dt", type=float, default=0.1)
     ap.add_argument("--steps", type=int, default=600, help="steps per case (<= 1200 for the replay)")
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args(argv)
     print(json.dumps(bench(args.N, args.dt, args.steps, args.repeats), indent=1))
     return 0
