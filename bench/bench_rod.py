@@ -1,8 +1,9 @@
 """Microbenchmark of the Cosserat time step: median microseconds per step, as JSON records.
 
 Cases: the steel cantilever of shared/DESIGN.md 3.1 (E 200 GPa, r 1 mm, L 0.5 m, rho 8000,
-a 20 g tip mass released under gravity, dt 2 ms) at N = 40, 100, 200, and the hydrogel arm of
-Table 3.1 (N 80, dt 0.1 s) in water. Each step is timed separately (GIL released in C++);
+dt 2 ms) at N = 40, 100, 200, read two ways: a 20 g tip mass attached and released under gravity
+from the straight rod, and the rod bent by a 20 g tip weight that is released (removed) at
+t = 0; and the hydrogel arm of Table 3.1 (N 80, dt 0.1 s) in water. Each step is timed separately (GIL released in C++);
 the median is reported with the solver's mean integrations per step.
 
     python bench/bench_rod.py [--steps 2000]
@@ -57,6 +58,13 @@ def main() -> None:
                         tip_mass=0.02)
         rec = {"case": "steel_cantilever_tip_mass", "N": N, "dt": 2e-3}
         rec.update(time_steps(sim, args.steps))
+        records.append(rec)
+        sim = Simulator(presets.steel_cantilever(N=N), dt=2e-3, gravity=(-9.81, 0.0, 0.0))
+        sim.tip_force = (-0.02 * 9.81, 0.0, 0.0)
+        sim.solve_static()
+        sim.tip_force = (0.0, 0.0, 0.0)
+        rec = {"case": "steel_cantilever_weight_released", "N": N, "dt": 2e-3}
+        rec.update(time_steps(sim, args.steps, warmup=0))
         records.append(rec)
     rod = presets.hydrogel_arm(N=80).with_(base_rotation=presets.horizontal_base())
     sim = Simulator(rod, dt=0.1, gravity=(0.0, 0.0, -9.81), fluid_density=presets.WATER_DENSITY,
