@@ -36,8 +36,8 @@ struct ShootingOptions {
 };
 
 // Standard shooting method (Algorithm 4, line 3) on n(0), m(0), solved by KINSOL's Newton
-// iteration with a line search, warm-started from the previous step, on a Jacobian that is
-// updated by Broyden's secant formula between difference-quotient refreshes.
+// iteration (full steps, then a line search if they fail), warm-started from the previous step,
+// on a Jacobian that is updated by Broyden's secant formula between difference-quotient refreshes.
 class ShootingSolver : public BoundarySolver {
  public:
   explicit ShootingSolver(const ShootingOptions& opt = {});
