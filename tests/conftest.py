@@ -22,3 +22,15 @@ def shared() -> Path:
     if not (d / "reference" / "seed_values.json").exists():
         pytest.skip(f"shared/ not found at {d}")
     return d
+
+
+@pytest.fixture(scope="module")
+def single_thread_blas():
+    """Small dense factorizations run far faster single-threaded on a shared 2-core machine."""
+    from softarm.synthesis._blas import blas_threads, limit_blas_threads
+
+    before = blas_threads()
+    limit_blas_threads(1)
+    yield
+    if before:
+        limit_blas_threads(before)

@@ -18,16 +18,7 @@ from softarm.reference import section
 
 P = BeamParams.table_2_1()
 
-@pytest.fixture(autouse=True, scope="module")
-def _single_thread_blas():
-    """Small dense factorizations run far faster single-threaded on a shared 2-core machine."""
-    from softarm.synthesis._blas import blas_threads, limit_blas_threads
-
-    before = blas_threads()
-    limit_blas_threads(1)
-    yield
-    if before:
-        limit_blas_threads(before)
+pytestmark = pytest.mark.usefixtures("single_thread_blas")
 
 
 

@@ -5,17 +5,7 @@ import numpy as np
 import pytest
 from softarm.synthesis.hinf_norm import hinf_norm, sigma_max
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _single_thread_blas():
-    """Small dense factorizations run far faster single-threaded on a shared 2-core machine."""
-    from softarm.synthesis._blas import blas_threads, limit_blas_threads
-
-    before = blas_threads()
-    limit_blas_threads(1)
-    yield
-    if before:
-        limit_blas_threads(before)
+pytestmark = pytest.mark.usefixtures("single_thread_blas")
 
 
 

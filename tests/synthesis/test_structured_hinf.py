@@ -24,17 +24,7 @@ from softarm.synthesis.plant import (
     tridiagonal_mask,
 )
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _single_thread_blas():
-    """Small dense factorizations run far faster single-threaded on a shared 2-core machine."""
-    from softarm.synthesis._blas import blas_threads, limit_blas_threads
-
-    before = blas_threads()
-    limit_blas_threads(1)
-    yield
-    if before:
-        limit_blas_threads(before)
+pytestmark = pytest.mark.usefixtures("single_thread_blas")
 
 
 

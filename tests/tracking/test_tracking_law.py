@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from softarm import metrics, presets
 from softarm.control import TrackingController, references
+from softarm.control.error_dynamics import bdf2_error_decay
 from softarm.simulator import Simulator
 
 
@@ -14,18 +15,6 @@ def _sim(rod, dt=0.1, water=True):
         return Simulator(rod, dt=dt, gravity=(0, 0, -9.81), fluid_density=presets.WATER_DENSITY,
                          drag=presets.hydrogel_drag_coefficient())
     return Simulator(rod, dt=dt, gravity=(0, 0, -9.81))
-
-
-def _bdf_recursion(e0, kv, kp, dt, n):
-    """Scalar e_tt + kv e_t + kp e = 0 by implicit Euler then BDF2 (3.3), from rest."""
-    e, e1, et, et1, out = e0, e0, 0.0, 0.0, []
-    for i in range(n):
-        c0, c1, c2 = (1 / dt, -1 / dt, 0.0) if i == 0 else (1.5 / dt, -2 / dt, 0.5 / dt)
-        he, het = c1 * e + c2 * e1, c1 * et + c2 * et1
-        en = (-(c0 * he + het) - kv * he) / (c0**2 + kv * c0 + kp)
-        e1, e, et1, et = e, en, et, c0 * en + he
-        out.append(e)
-    return np.array(out)
 
 
 def test_static_reference_error_obeys_discretized_3_18_per_component():
@@ -45,7 +34,7 @@ def test_static_reference_error_obeys_discretized_3_18_per_component():
     err = np.concatenate([res.v_ref - res.v, res.u_ref - res.u], axis=2)[1:, j, :]  # (T, 6)
     e0 = np.concatenate([v[j] - [0, 0, 1], u[j]])
     for c in range(6):
-        pred = _bdf_recursion(e0[c], kv[c], kp[c], sim.dt, n)
+        pred = bdf2_error_decay(e0[c], kv[c], kp[c], sim.dt, n)
         np.testing.assert_allclose(err[:, c], pred, rtol=0, atol=1e-6 * abs(e0[c]))
     # it decays: a tenth of the continuous slow time constant has passed many times over
     assert np.all(np.abs(err[-1]) < np.abs(e0))

@@ -24,6 +24,7 @@ import numpy as np
 
 from softarm import metrics, presets
 from softarm.control import TrackingController, references
+from softarm.control.error_dynamics import bdf2_error_decay
 from softarm.reference import section
 from softarm.simulator import ConvergenceError, Simulator
 
@@ -383,18 +384,6 @@ def failure_study(out: str, quick: bool, figures: bool) -> list[dict]:
     return records
 
 
-def _bdf_error(e0: float, kv: float, kp: float, dt: float, n: int) -> np.ndarray:
-    """e_tt + kv e_t + kp e = 0 from rest at e0, implicit Euler then BDF2 (3.3); (n,)."""
-    e, e1, et, et1, out = e0, e0, 0.0, 0.0, []
-    for i in range(n):
-        c0, c1, c2 = (1 / dt, -1 / dt, 0.0) if i == 0 else (1.5 / dt, -2 / dt, 0.5 / dt)
-        he, het = c1 * e + c2 * e1, c1 * et + c2 * et1
-        en = (-(c0 * he + het) - kv * he) / (c0**2 + kv * c0 + kp)
-        e1, e, et1, et = e, en, et, c0 * en + he
-        out.append(e)
-    return np.array(out)
-
-
 def decay_study(out: str, quick: bool, figures: bool) -> list[dict]:
     """(3.18) for a static reference from the undeformed hydrogel arm: measured error of each
     component at the middle node against the BDF2-discretized scalar ODE and the exact
@@ -415,7 +404,7 @@ def decay_study(out: str, quick: bool, figures: bool) -> list[dict]:
     t = res.t[1:]
     records = []
     for c, name in enumerate(("v_x", "v_y", "v_z", "u_x", "u_y", "u_z")):
-        pred = _bdf_error(e0[c], kv[c], kp[c], dt, n)
+        pred = bdf2_error_decay(e0[c], kv[c], kp[c], dt, n)
         l1, l2 = np.roots([1.0, kv[c], kp[c]])
         exact = np.real(e0[c] * (l2 * np.exp(l1 * t) - l1 * np.exp(l2 * t)) / (l2 - l1))
         records.append({"study": "decay", "component": name, "node": int(j), "dt_s": dt,
