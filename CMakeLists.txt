@@ -17,7 +17,9 @@ find_package(SUNDIALS REQUIRED)
 add_library(softarm_core STATIC
   cpp/src/rod_model.cpp
   cpp/src/workspace.cpp
+  cpp/src/warm_start.cpp
   cpp/src/arclength.cpp
+  cpp/src/arclength_lanes.cpp
   cpp/src/shooting.cpp
   cpp/src/multiple_shooting.cpp
   cpp/src/stepper.cpp

@@ -4,7 +4,9 @@ Cases: the steel cantilever of shared/DESIGN.md 3.1 (E 200 GPa, r 1 mm, L 0.5 m,
 dt 2 ms) at N = 40, 100, 200, read two ways: a 20 g tip mass attached and released under gravity
 from the straight rod, and the rod bent by a 20 g tip weight that is released (removed) at
 t = 0; and the hydrogel arm of Table 3.1 (N 80, dt 0.1 s) in water. Each step is timed separately (GIL released in C++);
-the median is reported with the solver's mean integrations per step.
+the median is reported with p90 and mean (the first few hundred steps, while the released rod
+still rings in many modes, need more Newton iterations), the mean Newton iterations, scalar
+integrations and lane passes (4 guesses integrated side by side) per step.
 
     python bench/bench_rod.py [--steps 2000]
 """
@@ -38,14 +40,18 @@ def time_steps(sim: Simulator, steps: int, warmup: int = 50) -> dict:
         sim.step()
     core = sim.core
     ts = np.empty(steps)
-    evals = 0
+    evals = passes = iters = 0
     for i in range(steps):
         t0 = time.perf_counter_ns()
         core.step()
         ts[i] = time.perf_counter_ns() - t0
-        evals += core.last_report["residual_evals"]
+        rep = core.last_report
+        evals += rep["residual_evals"]
+        passes += rep["lane_passes"]
+        iters += rep["iterations"]
     return {"us_per_step": float(np.median(ts) / 1e3), "us_per_step_p90": float(np.percentile(ts, 90) / 1e3),
-            "integrations_per_step": evals / steps}
+            "us_per_step_mean": float(np.mean(ts) / 1e3), "newton_iterations_per_step": iters / steps,
+            "integrations_per_step": evals / steps, "lane_passes_per_step": passes / steps}
 
 
 def main() -> None:

@@ -119,6 +119,7 @@ nb::dict report_dict(const SolveReport& r) {
   d["converged"] = r.converged;
   d["iterations"] = r.iterations;
   d["residual_evals"] = r.residual_evals;
+  d["lane_passes"] = r.lane_passes;
   d["residual"] = r.residual;
   d["flag"] = r.flag;
   return d;
@@ -155,7 +156,7 @@ NB_MODULE(_core, m) {
 
   nb::class_<Simulator>(m, "Simulator")
       .def("__init__", [](Simulator* self, const RodModel& model, double dt, double alpha,
-                          const std::string& solver, double tol, int max_iterations, bool broyden,
+                          const std::string& solver, double tol, int max_iterations, const std::string& jacobian,
                           int refresh_after, int refresh_every, int segments) {
         if (!(std::isfinite(tol) && tol > 0)) throw InvalidArgument("tol must be positive");
         if (max_iterations < 1) throw InvalidArgument("max_iterations must be >= 1");
@@ -164,7 +165,9 @@ NB_MODULE(_core, m) {
         ShootingOptions o;
         o.tol = tol;
         o.max_iterations = max_iterations;
-        o.broyden = broyden;
+        if (jacobian == "fresh") o.jacobian = ShootingJacobian::FreshEachSolve;
+        else if (jacobian == "broyden") o.jacobian = ShootingJacobian::Broyden;
+        else throw InvalidArgument("jacobian must be 'fresh' or 'broyden', got '" + jacobian + "'");
         o.refresh_after = refresh_after;
         o.refresh_every = refresh_every;
         MultipleShootingOptions mo;
@@ -178,7 +181,7 @@ NB_MODULE(_core, m) {
         else throw InvalidArgument("solver must be 'auto', 'shooting' or 'multiple_shooting', got '" + solver + "'");
         new (self) Simulator(model, dt, alpha, std::move(bs));
       }, "model"_a, "dt"_a, "alpha"_a, "solver"_a = "auto", "tol"_a = ShootingOptions{}.tol,
-         "max_iterations"_a = ShootingOptions{}.max_iterations, "broyden"_a = ShootingOptions{}.broyden,
+         "max_iterations"_a = ShootingOptions{}.max_iterations, "jacobian"_a = "fresh",
          "refresh_after"_a = ShootingOptions{}.refresh_after,
          "refresh_every"_a = ShootingOptions{}.refresh_every, "segments"_a = 0)
       .def("step", [](Simulator& s) {

@@ -91,9 +91,10 @@ void TrackingController::predict_base(const Vec3& nd0, const Vec3& md0) {
   // solver as its starting guess makes the step converge at once.
   if (law != TrackingLaw::InverseDynamics) return;
   const Mat3& R0 = model_.spec().R0;
-  ws_.x_last.head<3>() = R0 * nd0 / sim_.force_scale();
-  ws_.x_last.tail<3>() = R0 * md0 / sim_.moment_scale();
-  ws_.use_extrapolation = false;
+  Eigen::Matrix<double, 6, 1> x;
+  x.head<3>() = R0 * nd0 / sim_.force_scale();
+  x.tail<3>() = R0 * md0 / sim_.moment_scale();
+  ws_.warm_start.set_next(x);
 }
 
 void TrackingController::prepare_static() {

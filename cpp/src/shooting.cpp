@@ -5,8 +5,6 @@
 #include "kinsol_newton.hpp"
 
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 
 namespace softarm {
 
@@ -18,8 +16,9 @@ struct ShootingSolver::Impl {
   SUNContext ctx = nullptr;
   std::unique_ptr<KinsolNewton> kin;
   ArcLength* ode = nullptr;
-  Vec6 last_x, last_r;
-  int evals = 0;
+  // The last scalar integration (the only kind that records node states) and its residual.
+  Vec6 last_x = Vec6::Constant(NAN), last_r;
+  int evals = 0, lane_passes = 0;
   // Jacobian model: valid once a difference Jacobian was taken; (u_prev, f_prev) is the
   // previous point of this solve for the secant update.
   Mat6 jm = Mat6::Zero();
@@ -27,15 +26,60 @@ struct ShootingSolver::Impl {
   int solves_since_fd = 0;
   bool fd_this_solve = false;
   Vec6 u_prev, f_prev;
+  // A difference Jacobian taken together with the first residual of a solve, at pend_x.
+  Mat6 pend = Mat6::Zero();
+  bool pend_valid = false;
+  Vec6 pend_x;
+  bool first_eval = true;
+  // Fuse the first residual with the Jacobian unless the guesses have been exact (a caller
+  // that knows the base wrench): then one scalar integration is all a step needs.
+  bool fuse_first = true;
+
+  static double fd_step(double x) { return 1.5e-8 * std::max(1.0, std::fabs(x)); }
+
+  // F(x) (lane 0) and three forward-difference columns `c0 .. c0 + 2` in one lane pass; each
+  // pass differences against its own base lane, so every column sees the same arithmetic.
+  bool lane_pass(const double* x, int c0, double* f) {
+    static_assert(ArcLength::kMaxLanes == 4, "one pass: the base point and 3 columns");
+    Eigen::Matrix<double, 6, 4> X, F;
+    X.colwise() = Eigen::Map<const Vec6>(x);
+    for (int i = 0; i < 3; ++i) X(c0 + i, i + 1) += fd_step(x[c0 + i]);
+    lane_passes++;
+    const bool ok = ode->residual_lanes(X.data(), F.data(), 4);
+    for (int i = 0; i < 3; ++i) pend.col(c0 + i) = (F.col(i + 1) - F.col(0)) / fd_step(x[c0 + i]);
+    if (f)
+      for (int i = 0; i < 6; ++i) f[i] = F(i, 0);
+    return ok;
+  }
+
+  bool scalar_residual(const double* x, double* f) {
+    evals++;
+    last_x = Eigen::Map<const Vec6>(x);
+    const bool ok = ode->residual(x, f);
+    last_r = Eigen::Map<const Vec6>(f);
+    return ok;
+  }
 
   static int residual_cb(N_Vector uu, N_Vector ff, void* data) {
     auto* self = static_cast<Impl*>(data);
     const double* x = N_VGetArrayPointer(uu);
-    self->evals++;
-    self->last_x = Eigen::Map<const Vec6>(x);
     double* f = N_VGetArrayPointer(ff);
-    const bool ok = self->ode->residual(x, f);
-    self->last_r = Eigen::Map<const Vec6>(f);
+    const bool first = self->first_eval;
+    self->first_eval = false;
+    bool ok;
+    const bool fresh = self->opt.jacobian == ShootingJacobian::FreshEachSolve || self->need_fd;
+    if (first && fresh && self->fuse_first) {
+      ok = self->lane_pass(x, 0, f);
+      // Already converged: the Jacobian is not needed (the solver integrates x once more to
+      // record the node states).
+      if (ok && Eigen::Map<const Vec6>(f).lpNorm<Eigen::Infinity>() > self->opt.tol) {
+        ok = self->lane_pass(x, 3, nullptr);
+        self->pend_valid = ok;
+        self->pend_x = Eigen::Map<const Vec6>(x);
+      }
+    } else {
+      ok = self->scalar_residual(x, f);
+    }
     // A non-finite integration is a recoverable error: KINSOL backtracks the step.
     return ok ? 0 : 1;
   }
@@ -44,26 +88,28 @@ struct ShootingSolver::Impl {
   static int jac_cb(N_Vector uu, N_Vector fu, SUNMatrix Jm, void* data, N_Vector, N_Vector) {
     auto* self = static_cast<Impl*>(data);
     const Eigen::Map<const Vec6> u0(N_VGetArrayPointer(uu)), f0(N_VGetArrayPointer(fu));
-    if (self->need_fd || !self->jm_valid || !self->opt.broyden) {
+    const bool fresh = self->opt.jacobian == ShootingJacobian::FreshEachSolve && !self->fd_this_solve;
+    bool took_fd = false;
+    if (self->pend_valid && self->pend_x == u0) {
+      self->jm = self->pend;
+      took_fd = true;
+    } else if (fresh || self->need_fd || !self->jm_valid) {
       // Forward differences of the tip residual in the scaled base unknowns.
-      Vec6 x = u0, r;
-      for (int jcol = 0; jcol < 6; ++jcol) {
-        const double h = 1.5e-8 * std::max(1.0, std::fabs(u0[jcol]));
-        x[jcol] = u0[jcol] + h;
-        self->evals++;
-        if (!self->ode->residual(x.data(), r.data())) return 1;
-        x[jcol] = u0[jcol];
-        self->jm.col(jcol) = (r - f0) / h;
-      }
-      self->jm_valid = true;
-      self->need_fd = false;
-      self->fd_this_solve = true;
+      if (!self->lane_pass(u0.data(), 0, nullptr) || !self->lane_pass(u0.data(), 3, nullptr)) return 1;
+      self->jm = self->pend;
+      took_fd = true;
     } else if (self->have_prev) {
       // Broyden's (good) update from the previous iterate of this solve.
       const Vec6 s = u0 - self->u_prev, y = f0 - self->f_prev;
       const double ss = s.squaredNorm();
       if (ss > 0) self->jm += (y - self->jm * s) * (s.transpose() / ss);
     }
+    if (took_fd) {
+      self->jm_valid = true;
+      self->need_fd = false;
+      self->fd_this_solve = true;
+    }
+    self->pend_valid = false;
     self->u_prev = u0;
     self->f_prev = f0;
     self->have_prev = true;
@@ -88,6 +134,8 @@ struct ShootingSolver::Impl {
     for (int i = 0; i < 6; ++i) ud[i] = x0[i];
     if (fresh) need_fd = true;
     have_prev = false;  // the residual changed with the step: no secant pair across steps
+    first_eval = true;
+    pend_valid = false;
     return kin->solve(line_search, iters);
   }
 };
@@ -99,6 +147,8 @@ SolveReport ShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x
   Impl& s = *impl_;
   s.ode = &ode;
   s.evals = 0;
+  s.lane_passes = 0;
+  s.last_x.setConstant(NAN);  // the residual changed: nothing recorded for this solve yet
   s.fd_this_solve = false;
   const Vec6 x0 = x;
   long iters = 0, total_iters = 0;
@@ -114,10 +164,12 @@ SolveReport ShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x
     total_iters += iters;
     ok = KinsolNewton::ok(flag);
   }
+  s.fuse_first = !(ok && total_iters == 0);
   s.solves_since_fd = s.fd_this_solve ? 0 : s.solves_since_fd + 1;
-  if (total_iters > s.opt.refresh_after || !ok ||
-      (s.opt.refresh_every > 0 && s.solves_since_fd >= s.opt.refresh_every))
+  if (s.opt.jacobian == ShootingJacobian::Broyden &&
+      (total_iters > s.opt.refresh_after || (s.opt.refresh_every > 0 && s.solves_since_fd >= s.opt.refresh_every)))
     s.need_fd = true;
+  if (!ok) s.need_fd = true;
   const double* ud = s.kin->data();
   for (int i = 0; i < 6; ++i) x[i] = ud[i];
 
@@ -136,6 +188,7 @@ SolveReport ShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x
   for (int i = 0; i < 6; ++i)
     rmax = std::max(rmax, std::isfinite(s.last_r[i]) ? std::fabs(s.last_r[i]) : INFINITY);
   rep.residual_evals = s.evals;
+  rep.lane_passes = s.lane_passes;
   rep.residual = rmax;
   rep.converged = ok && rmax <= 10 * s.opt.tol;
   return rep;

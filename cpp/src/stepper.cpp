@@ -18,9 +18,7 @@ Simulator::Simulator(const RodModel& model, double dt, double alpha,
 
 void Simulator::reset(double t) {
   ws_.t = t;
-  ws_.x_last.setZero();
-  ws_.x_prev.setZero();
-  ws_.x_prev2.setZero();
+  ws_.warm_start.restart(Eigen::Matrix<double, 6, 1>::Zero());
   const double keep = ws_.load_scale;
   ws_.load_scale = 0.0;  // the undeformed shape: no load, n = m = 0
   solve_static(1);
@@ -48,11 +46,15 @@ void Simulator::update_sections() {
   ws_.sections_version++;
 }
 
-void Simulator::fill_caches(bool with_history) {
+void Simulator::fill_caches() {
   update_sections();
   const double rho = model_.spec().rho;
   const double buoy = rho - ws_.env.fluid_density;
   ws_.has_drag = !ws_.env.drag.isZero(0.0);
+  // What depends only on the sections and c0 is kept while neither changes.
+  const bool same_sections = ws_.cache_c0 == ws_.c0 && ws_.cache_sections_version == ws_.sections_version;
+  ws_.cache_c0 = ws_.c0;
+  ws_.cache_sections_version = ws_.sections_version;
   const int np = model_.n_points();
   for (int k = 0; k < np; ++k) {
     const int j = k / 2;
@@ -60,27 +62,40 @@ void Simulator::fill_caches(bool with_history) {
     auto at = [&](const std::vector<Vec3>& a) -> Vec3 { return mid ? Vec3(0.5 * (a[j] + a[j + 1])) : a[j]; };
     const SectionProps& s = ws_.sec[k];
     PointCache& c = ws_.cache[k];
-    c.vstar = model_.v_star(k);
-    c.ustar = model_.u_star(k);
-    c.minv_se = (s.k_se + ws_.c0 * s.b_se).cwiseInverse();  // (3.8)
-    c.minv_bt = (s.k_bt + ws_.c0 * s.b_bt).cwiseInverse();
-    c.rho_a = rho * s.area;
-    c.rho_j = rho * s.inertia;
+    if (!same_sections) {
+      c.vstar = model_.v_star(k);
+      c.ustar = model_.u_star(k);
+      c.minv_se = (s.k_se + ws_.c0 * s.b_se).cwiseInverse();  // (3.8)
+      c.minv_bt = (s.k_bt + ws_.c0 * s.b_bt).cwiseInverse();
+      c.rho_a = rho * s.area;
+      c.rho_j = rho * s.inertia;
+    }
     // (3.22) gravity and buoyancy, plus the caller's distributed loads.
     c.f_body = buoy * s.area * ws_.env.gravity + at(ws_.f_ext);
     c.l_body = at(ws_.l_ext);
   }
+}
+
+void Simulator::update_history(bool dynamic) {
   const int ns = static_cast<int>(ws_.hist.size());
-  for (int slot = 0; slot < ns; ++slot) {
-    SlotHistory& h = ws_.hist[slot];
-    if (!with_history) {
+  const double c1 = ws_.c1, c2 = ws_.c2, d1 = ws_.d1;
+  for (int i = 0; i < ns; ++i) {
+    SlotHistory& h = ws_.hist[i];
+    if (dynamic) {
+      const SlotValues &x1 = ws_.slot_cur[i], &x2 = ws_.slot_prev[i], &xt = ws_.slot_rate[i];
+      // c0 v* + v_h with c0 + c1 + c2 = 0: only deviations from v*, u* enter.
+      h.hv = c1 * x1.ev + c2 * x2.ev + d1 * xt.ev;
+      h.hu = c1 * x1.eu + c2 * x2.eu + d1 * xt.eu;
+      h.qh = c1 * x1.q + c2 * x2.q + d1 * xt.q;
+      h.wh = c1 * x1.w + c2 * x2.w + d1 * xt.w;
+    } else {
       h.hv.setZero();
       h.hu.setZero();
       h.qh.setZero();
       h.wh.setZero();
     }
     // (3.8): (K_se + c0 B_se)(v - v*) = R^T n - B_se (c0 v* + v_h), likewise u.
-    const int k = Workspace::point_of_slot(slot);
+    const int k = Workspace::point_of_slot(i);
     const PointCache& c = ws_.cache[k];
     h.cv = -c.minv_se.cwiseProduct(ws_.sec[k].b_se.cwiseProduct(h.hv));
     h.cu = -c.minv_bt.cwiseProduct(ws_.sec[k].b_bt.cwiseProduct(h.hu));
@@ -110,9 +125,10 @@ void Simulator::commit(bool at_rest) {
       const SlotHistory& h = ws_.hist[i];
       rate = SlotValues{ws_.c0 * tr.ev + h.hv, ws_.c0 * tr.eu + h.hu, ws_.c0 * tr.q + h.qh,
                         ws_.c0 * tr.w + h.wh};
-      ws_.slot_prev[i] = ws_.slot_cur[i];
     }
   }
+  // prev <- cur <- trial by rotation (the old prev becomes scratch for the next solve).
+  if (!at_rest) std::swap(ws_.slot_prev, ws_.slot_cur);
   if (at_rest) {
     for (auto& q : ws_.trial.q) q.setZero();
     for (auto& w : ws_.trial.w) w.setZero();
@@ -137,48 +153,32 @@ const SolveReport& Simulator::step() {
     ws_.c2 = (0.5 + alpha_) / (dt_ * (1.0 + alpha_));
     ws_.d1 = alpha_ / (1.0 + alpha_);
   }
-  const int ns = static_cast<int>(ws_.hist.size());
-  const double c1 = ws_.c1, c2 = ws_.c2, d1 = ws_.d1;
-  for (int i = 0; i < ns; ++i) {
-    const SlotValues &x1 = ws_.slot_cur[i], &x2 = ws_.slot_prev[i], &xt = ws_.slot_rate[i];
-    SlotHistory& h = ws_.hist[i];
-    // c0 v* + v_h with c0 + c1 + c2 = 0: only deviations from v*, u* enter.
-    h.hv = c1 * x1.ev + c2 * x2.ev + d1 * xt.ev;
-    h.hu = c1 * x1.eu + c2 * x2.eu + d1 * xt.eu;
-    h.qh = c1 * x1.q + c2 * x2.q + d1 * xt.q;
-    h.wh = c1 * x1.w + c2 * x2.w + d1 * xt.w;
-  }
   const double t_old = ws_.t;
   ws_.t = t_old + dt_;
   ws_.load_scale = 1.0;
-  fill_caches(true);
+  fill_caches();
+  update_history(true);
   for (NodeTerm* term : ode_.terms) term->begin_step(ws_.t, ws_.c0);
 
-  // Warm start: the previous solution, or its quadratic extrapolation when that predicted the
-  // last step better (the single-shooting residual is very sensitive to n(0), m(0)).
-  Eigen::Matrix<double, 6, 1> x_extrap = ws_.x_last;
-  if (ws_.steps_since_rest >= 3) x_extrap = 3.0 * (ws_.x_last - ws_.x_prev) + ws_.x_prev2;
-  Eigen::Matrix<double, 6, 1> x = ws_.use_extrapolation ? x_extrap : ws_.x_last;
+  // Warm start: predicted from the last solutions (warm_start.hpp).
+  Eigen::Matrix<double, 6, 1> x = ws_.warm_start.guess();
   // A new BDF coefficient changes the Jacobian completely (e.g. static -> dynamic).
   const bool new_c0 = ws_.c0 != ws_.c0_last_solve;
   ws_.c0_last_solve = ws_.c0;
   report_ = solver_->solve(ode_, x, new_c0);
   if (!report_.converged) {
-    x = ws_.x_last;
-    const int evals = report_.residual_evals;
+    x = ws_.warm_start.last();
+    const int evals = report_.residual_evals, passes = report_.lane_passes;
     report_ = solver_->solve(ode_, x, true);
     report_.residual_evals += evals;
+    report_.lane_passes += passes;
   }
   if (!report_.converged) {
     ws_.t = t_old;
     throw_failure("time step");
   }
   commit(false);
-  ws_.use_extrapolation = ws_.steps_since_rest >= 3 &&
-                          (x - x_extrap).lpNorm<Eigen::Infinity>() < (x - ws_.x_last).lpNorm<Eigen::Infinity>();
-  ws_.x_prev2 = ws_.x_prev;
-  ws_.x_prev = ws_.x_last;
-  ws_.x_last = x;
+  ws_.warm_start.accept(x);
   ws_.steps_since_rest++;
   return report_;
 }
@@ -187,17 +187,18 @@ const SolveReport& Simulator::solve_static(int continuation_steps) {
   if (continuation_steps < 1) throw InvalidArgument("continuation_steps must be >= 1");
   ws_.c0 = ws_.c1 = ws_.c2 = ws_.d1 = 0.0;
   ws_.c0_last_solve = 0.0;
-  ws_.use_extrapolation = false;
-  fill_caches(false);
+  fill_caches();
+  update_history(false);
   const double target = ws_.load_scale;
   const double start = 0.0;
-  Eigen::Matrix<double, 6, 1> x = ws_.x_last;
-  int evals = 0;
+  Eigen::Matrix<double, 6, 1> x = ws_.warm_start.next_or_last();
+  int evals = 0, passes = 0;
   for (int i = 1; i <= continuation_steps; ++i) {
     ws_.load_scale = start + (target - start) * i / continuation_steps;
     if (continuation_steps > 1 && i == 1) x.setZero();
     report_ = solver_->solve(ode_, x, true);
     evals += report_.residual_evals;
+    passes += report_.lane_passes;
     if (!report_.converged) {
       ws_.load_scale = target;
       throw_failure("static solve");
@@ -205,10 +206,9 @@ const SolveReport& Simulator::solve_static(int continuation_steps) {
   }
   ws_.load_scale = target;
   report_.residual_evals = evals;
+  report_.lane_passes = passes;
   commit(true);
-  ws_.x_last = x;
-  ws_.x_prev = x;
-  ws_.x_prev2 = x;
+  ws_.warm_start.restart(x);
   ws_.steps_since_rest = 0;
   return report_;
 }

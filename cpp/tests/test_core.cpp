@@ -71,15 +71,113 @@ TEST(Static, TensionAndTorsion) {
 
 TEST(Dynamics, StepDoesNotAllocate) {
   RodModel model(steel_rod(40));
-  Simulator sim(model, 2e-3, 0.0);
-  sim.workspace().env.gravity = Vec3(0, 0, -9.81);
+  for (ShootingJacobian jac : {ShootingJacobian::FreshEachSolve, ShootingJacobian::Broyden}) {
+    ShootingOptions opt;
+    opt.jacobian = jac;
+    Simulator sim(model, 2e-3, 0.0, std::make_unique<ShootingSolver>(opt));
+    sim.workspace().tip.mass = 0.02;
+    sim.workspace().env.gravity = Vec3(-9.81, 0, 0);
+    sim.step();
+    sim.step();
+    const long before = g_allocs.load();
+    // Long enough for the warm start's linear prediction (WarmStart::kHistory steps) to take over.
+    for (int i = 0; i < 40; ++i) sim.step();
+    EXPECT_EQ(g_allocs.load() - before, 0);
+  }
+}
+
+// A velocity-proportional load, f = -c R q, to exercise the per-lane NodeTerm path.
+struct LinearDamper : NodeTerm {
+  double c = 0.05;
+  void add(const PointKinematics& k, const Vec3&, const Vec3&, int, Vec3& f, Vec3& l) override {
+    f -= c * (*k.R * k.q);
+    l -= 1e-4 * c * (*k.R * k.w);
+  }
+};
+
+TEST(Lanes, ResidualsMatchScalarIntegration) {
+  // Every load path at once, mid-motion: the side-by-side integration must reproduce the
+  // scalar one lane by lane (up to rounding).
+  RodSpec spec = steel_rod(30);
+  spec.tau = 1e-3;
+  RodModel model(spec);
+  LinearDamper damper;
+  for (bool with_term : {false, true}) {
+    Simulator sim(model, 2e-3, 0.0);
+    Workspace& ws = sim.workspace();
+    ws.env.gravity = Vec3(-9.81, 0.5, 0);
+    ws.env.fluid_density = 1000;
+    ws.env.drag = Mat3::Identity() * 2.0;
+    ws.tip.mass = 0.02;
+    ws.tip.force = Vec3(0, 0.05, 0);
+    ws.tip.follower_moment = Vec3(0, 0, 1e-3);
+    for (auto& f : ws.f_ext) f = Vec3(0, 0.01, 0);
+    if (with_term) sim.add_term(&damper);
+    for (int i = 0; i < 10; ++i) sim.step();
+    sim.step();  // leaves the caches and histories of this step in place
+    ArcLength ode(sim.model(), ws);
+    ode.terms = with_term ? std::vector<NodeTerm*>{&damper} : std::vector<NodeTerm*>{};
+    Eigen::Matrix<double, 6, 4> X, R;
+    for (int l = 0; l < 4; ++l) X.col(l) = ws.warm_start.last();
+    X(0, 1) += 1e-5;
+    X(4, 2) -= 2e-5;
+    X.col(3) += Eigen::Matrix<double, 6, 1>::Constant(3e-6);
+    ASSERT_TRUE(ode.residual_lanes(X.data(), R.data(), 4));
+    for (int l = 0; l < 4; ++l) {
+      Eigen::Matrix<double, 6, 1> r;
+      ASSERT_TRUE(ode.residual(X.col(l).data(), r.data()));
+      for (int i = 0; i < 6; ++i) EXPECT_NEAR(R(i, l), r[i], 1e-9 * (1 + std::fabs(r[i]))) << "lane " << l;
+    }
+    EXPECT_GT((R.col(1) - R.col(0)).norm(), 1e-3);  // the perturbations matter
+  }
+}
+
+TEST(WarmStart, LinearPredictionIsExactForRingingModes) {
+  // Six outputs of one linear system: a constant plus two damped modes with shared poles and
+  // different amplitudes per component. Differences obey an order-4 recurrence exactly.
+  using Vec6 = WarmStart::Vec6;
+  auto x_at = [](int k) {
+    Vec6 x;
+    for (int i = 0; i < 6; ++i)
+      x[i] = 0.3 * i + (1.0 + i) * std::pow(0.99, k) * std::cos(0.45 * k + i) +
+             0.2 * (i - 2.5) * std::pow(0.97, k) * std::cos(1.3 * k - 0.5 * i);
+    return x;
+  };
+  WarmStart ws;
+  ws.restart(x_at(0));
+  double err_quad = 0, err_pred = 0;
+  for (int k = 1; k < 40; ++k) {
+    const Vec6 g = ws.guess();
+    if (k >= WarmStart::kHistory + 2) {
+      err_pred = std::max(err_pred, (g - x_at(k)).lpNorm<Eigen::Infinity>());
+      EXPECT_EQ(ws.last_choice(), 2);
+      const Vec6 quad = 3.0 * (x_at(k - 1) - x_at(k - 2)) + x_at(k - 3);
+      err_quad = std::max(err_quad, (quad - x_at(k)).lpNorm<Eigen::Infinity>());
+    }
+    ws.accept(x_at(k));
+  }
+  EXPECT_LT(err_pred, 1e-9);
+  EXPECT_GT(err_quad, 1e-2);
+  // A guess handed in by a controller is used once.
+  const Vec6 given = Vec6::Constant(7.0);
+  ws.set_next(given);
+  EXPECT_EQ(ws.guess(), given);
+  EXPECT_EQ(ws.last_choice(), -1);
+  ws.accept(x_at(40));
+  EXPECT_NE(ws.guess(), given);
+}
+
+TEST(Dynamics, RingingCantileverNeedsAboutOneNewtonIterationPerStep) {
+  // The steel benchmark of bench/bench_rod.py: with the warm-start prediction and a fresh
+  // difference Jacobian, single shooting converges in about one iteration per step.
+  RodModel model(steel_rod(40));
+  Simulator sim(model, 2e-3, 0.0, std::make_unique<ShootingSolver>());
   sim.workspace().tip.mass = 0.02;
   sim.workspace().env.gravity = Vec3(-9.81, 0, 0);
-  sim.step();
-  sim.step();
-  const long before = g_allocs.load();
-  for (int i = 0; i < 20; ++i) sim.step();
-  EXPECT_EQ(g_allocs.load() - before, 0);
+  for (int i = 0; i < 50; ++i) sim.step();
+  long iters = 0;
+  for (int i = 0; i < 300; ++i) iters += sim.step().iterations;
+  EXPECT_LT(iters / 300.0, 1.5);
 }
 
 TEST(Dynamics, FailedStepLeavesStateUnchanged) {
@@ -118,16 +216,17 @@ TEST(MultipleShooting, AgreesWithSingleShootingAndDoesNotAllocate) {
 }
 
 TEST(MultipleShooting, SucceedsWhereSingleShootingFails) {
-  // Trapezoidal rule, released steel rod: single shooting loses the Newton basin (docs/cosserat.md).
+  // Trapezoidal rule at dt = 1 ms, released steel rod: single shooting loses the Newton basin
+  // (docs/cosserat.md).
   RodModel model(steel_rod(40));
   const double EI = 200e9 * M_PI * 1e-12 / 4;
   auto run = [&](std::unique_ptr<BoundarySolver> solver) {
-    Simulator sim(model, 2e-3, -0.5, std::move(solver));
+    Simulator sim(model, 1e-3, -0.5, std::move(solver));
     const Vec3 P(0.1 * EI / 0.25, 0, 0);
     sim.workspace().tip.force = P;
     sim.solve_static();
-    for (int i = 0; i < 400; ++i) {
-      const double lam = 0.5 * (1 + std::cos(M_PI * std::min((sim.time() + 2e-3) / 0.01, 1.0)));
+    for (int i = 0; i < 800; ++i) {
+      const double lam = 0.5 * (1 + std::cos(M_PI * std::min((sim.time() + 1e-3) / 0.01, 1.0)));
       sim.workspace().tip.force = lam * P;
       sim.step();
     }

@@ -26,6 +26,12 @@ class ArcLength {
   bool integrate(int j0, int j1, State& y);
   bool tip_residual(const State& y, double* r);
 
+  // Scaled tip residuals of up to kMaxLanes guesses at once, integrated side by side (SIMD
+  // across guesses), for difference Jacobians. x, r: 6 x lanes, column-major (one column per
+  // guess). Node states are not recorded. Returns false if a lane produced a non-finite value.
+  static constexpr int kMaxLanes = 4;
+  bool residual_lanes(const double* x, double* r, int lanes);
+
   const RodModel& model() const { return model_; }
   Workspace& workspace() { return ws_; }
 
@@ -35,6 +41,7 @@ class ArcLength {
   // Right-hand side at RK4 slot `slot` (see Workspace); records the slot's trial values.
   void rhs(int slot, const State& y, State& dy, int record_node);
 
+  friend struct LaneIntegrator;
   const RodModel& model_;
   Workspace& ws_;
   double f_c_, m_c_;

@@ -41,7 +41,7 @@ class TrackingController : public NodeTerm {
  public:
   // The simulator must outlive the controller; the controller registers itself with add_term.
   // One controller per simulator: it owns the follower tip wrench (TipLoad::follower_*) and the
-  // shooting warm start (Workspace::x_last) of the inverse-dynamics law.
+  // shooting warm start (Workspace::warm_start) of the inverse-dynamics law.
   TrackingController(Simulator& sim, TrackingLaw law = TrackingLaw::InverseDynamics,
                      Feedforward ff = Feedforward::Bdf);
 

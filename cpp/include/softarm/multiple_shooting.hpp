@@ -40,6 +40,7 @@ class AutoSolver : public BoundarySolver {
     x = x0;
     SolveReport m = multiple_.solve(ode, x, true);
     m.residual_evals += r.residual_evals;
+    m.lane_passes += r.lane_passes;
     m.iterations += r.iterations;
     return m;
   }

@@ -12,6 +12,7 @@ struct SolveReport {
   bool converged = false;
   int iterations = 0;       // nonlinear iterations
   int residual_evals = 0;   // arc-length integrations
+  int lane_passes = 0;      // side-by-side integrations of several guesses (residual_lanes)
   double residual = 0.0;    // max-norm of the scaled tip residual at the returned point
   int flag = 0;             // solver-specific status (KINSOL return flag)
 };
@@ -24,20 +25,29 @@ class BoundarySolver {
   virtual SolveReport solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bool fresh_jacobian) = 0;
 };
 
+// How the shooting Jacobian is obtained. Difference quotients are always integrated side by side
+// (ArcLength::residual_lanes: 3 perturbed guesses and the base point per pass).
+enum class ShootingJacobian {
+  // A fresh difference Jacobian at the first iterate of every solve (fused with that iterate's
+  // residual), Broyden updates within the solve. With the warm-start predictor a step then
+  // needs about one Newton iteration. The default.
+  FreshEachSolve,
+  // Broyden updates carried across solves; a difference Jacobian only after a solve needed
+  // more than `refresh_after` iterations, every `refresh_every` solves, or after a failure.
+  Broyden,
+};
+
 struct ShootingOptions {
   double tol = 1e-7;       // max-norm of the scaled residual (force / (E I / L^2), moment / (E I / L))
   int max_iterations = 60;
-  // Jacobian model handed to KINSOL's Newton iteration: Broyden secant updates of a
-  // forward-difference Jacobian that is kept across time steps (no extra integrations per
-  // iteration); a fresh difference Jacobian when a step needed many iterations or failed.
-  bool broyden = true;
-  int refresh_after = 5;   // iterations after which the next step refreshes the Jacobian
-  int refresh_every = 0;   // also refresh every this many solves (0: never)
+  ShootingJacobian jacobian = ShootingJacobian::FreshEachSolve;
+  int refresh_after = 5;   // Broyden: iterations after which the next solve refreshes the Jacobian
+  int refresh_every = 0;   // Broyden: also refresh every this many solves (0: never)
 };
 
 // Standard shooting method (Algorithm 4, line 3) on n(0), m(0), solved by KINSOL's Newton
-// iteration (full steps, then a line search if they fail), warm-started from the previous step,
-// on a Jacobian that is updated by Broyden's secant formula between difference-quotient refreshes.
+// iteration (full steps, then a line search if they fail) from the warm-start guess, on a
+// difference Jacobian (ShootingJacobian) updated by Broyden's secant formula.
 class ShootingSolver : public BoundarySolver {
  public:
   explicit ShootingSolver(const ShootingOptions& opt = {});

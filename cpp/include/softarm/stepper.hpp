@@ -44,7 +44,8 @@ class Simulator {
 
  private:
   void update_sections();
-  void fill_caches(bool with_history);
+  void fill_caches();
+  void update_history(bool dynamic);  // (3.3) history terms; zero for a static solve
   void commit(bool at_rest);
   void throw_failure(const char* what) const;
 

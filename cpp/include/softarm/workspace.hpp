@@ -2,10 +2,12 @@
 // Allocated once at construction; a time step only reads and writes these buffers.
 #pragma once
 #include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include "softarm/loads.hpp"
 #include "softarm/rod_model.hpp"
+#include "softarm/warm_start.hpp"
 
 namespace softarm {
 
@@ -76,15 +78,15 @@ struct Workspace {
   int node_slot(int j) const { return std::min(4 * j, static_cast<int>(hist.size()) - 1); }
   static int point_of_slot(int slot) { return slot / 4 * 2 + (slot % 4 == 0 ? 0 : slot % 4 == 3 ? 2 : 1); }
 
-  // Base unknowns (n(0), m(0)) of the last two solutions, for warm starts.
-  Eigen::Matrix<double, 6, 1> x_last = Eigen::Matrix<double, 6, 1>::Zero();
-  Eigen::Matrix<double, 6, 1> x_prev = Eigen::Matrix<double, 6, 1>::Zero();
-  Eigen::Matrix<double, 6, 1> x_prev2 = Eigen::Matrix<double, 6, 1>::Zero();
+  // Base unknowns (n(0), m(0)) of the last solutions and the next step's guess.
+  WarmStart warm_start;
   bool sections_dirty = true;
   long sections_version = 0;  // incremented whenever sec[] is recomputed
-  bool use_extrapolation = false;  // warm-start predictor choice, see Simulator::step
   double c0_last_solve = 0.0;
   bool has_drag = false;  // env.drag != 0, refreshed per step
+  // c0 and sections_version the section-dependent part of `cache` was computed for.
+  double cache_c0 = NAN;
+  long cache_sections_version = -1;
 };
 
 }  // namespace softarm
