@@ -39,6 +39,18 @@ if(SOFTARM_AVX2 AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND EXISTS /pr
   if(_cpuinfo MATCHES "avx2" AND _cpuinfo MATCHES "fma")
     target_compile_options(softarm_core PRIVATE -mavx2 -mfma)
   endif()
+  # Optionally the side-by-side integrations of the shooting Jacobian (arclength_lanes.cpp) alone
+  # use AVX-512: 8 guesses per pass instead of 4. In isolation a pass of 8 costs 1.3x a pass of 4,
+  # but inside a time step it saved only 1.3 us of 28 (the core changes its AVX-512 frequency
+  # licence), and a wheel built so would not run on CPUs without AVX-512: off by default.
+  # SOFTARM_LANES must be the same in every translation unit, hence PUBLIC.
+  option(SOFTARM_AVX512_LANES "8-wide (AVX-512) lanes when the building CPU supports them" OFF)
+  if(SOFTARM_AVX512_LANES AND _cpuinfo MATCHES "avx512f" AND _cpuinfo MATCHES "avx512dq"
+     AND _cpuinfo MATCHES "avx512vl")
+    set_source_files_properties(cpp/src/arclength_lanes.cpp PROPERTIES
+      COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512vl;-Wno-psabi")
+    target_compile_definitions(softarm_core PUBLIC SOFTARM_LANES=8)
+  endif()
 endif()
 
 if(SOFTARM_BUILD_PYTHON)

@@ -118,7 +118,7 @@ struct LaneIntegrator {
 };
 
 bool ArcLength::residual_lanes(const double* x, double* r, int lanes) {
-  if (lanes < 1 || lanes > kMaxLanes) throw InvalidArgument("residual_lanes: lanes must be in 1..8");
+  if (lanes < 1 || lanes > kMaxLanes) throw InvalidArgument("residual_lanes: lanes must be in 1..kMaxLanes");
   const RodSpec& spec = model_.spec();
   PackState y;
   // (3.5), (3.6) per lane; unused lanes repeat the first guess.

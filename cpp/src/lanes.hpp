@@ -10,43 +10,35 @@
 
 namespace softarm::lanes {
 
-// Lanes are held in blocks of the widest vector that AVX2 handles natively (4 doubles): GCC
-// lowers wider generic vectors through the stack, which was measured to be 7x slower. Two
-// blocks per Pack give the difference Jacobian's 6 columns plus the base point in one pass, and
-// independent instruction streams for the two FMA units.
-constexpr int kBlock = 4;
-constexpr int kBlocks = 1;
-constexpr int kWidth = kBlock * kBlocks;
-typedef double V4 __attribute__((vector_size(kBlock * sizeof(double))));
-typedef std::int64_t I4 __attribute__((vector_size(kBlock * sizeof(double))));
+// One Pack is one native vector register: 4 doubles with AVX2, 8 where the build enables
+// AVX-512 for this code (SOFTARM_LANES, set by CMakeLists.txt). Wider generic vectors than the
+// hardware has are lowered through the stack by GCC, which was measured to be 7x slower.
+#ifndef SOFTARM_LANES
+#define SOFTARM_LANES 4
+#endif
+constexpr int kWidth = SOFTARM_LANES;
+typedef double V __attribute__((vector_size(kWidth * sizeof(double))));
+typedef std::int64_t IV __attribute__((vector_size(kWidth * sizeof(double))));
 
 struct Pack {
-  V4 b[kBlocks];
-  double get(int l) const { return b[l / kBlock][l % kBlock]; }
-  void set(int l, double x) { b[l / kBlock][l % kBlock] = x; }
+  V v;
+  double get(int l) const { return v[l]; }
+  void set(int l, double x) { v[l] = x; }
 };
 inline Pack splat(double a) {
   Pack p;
-  for (auto& v : p.b) v = V4{a, a, a, a};
+  for (int l = 0; l < kWidth; ++l) p.v[l] = a;
   return p;
 }
-#define SOFTARM_LANES_BINARY(op)                                      \
-  inline Pack operator op(Pack a, const Pack& c) {                    \
-    for (int i = 0; i < kBlocks; ++i) a.b[i] = a.b[i] op c.b[i];      \
-    return a;                                                         \
-  }
-SOFTARM_LANES_BINARY(+)
-SOFTARM_LANES_BINARY(-)
-SOFTARM_LANES_BINARY(*)
-#undef SOFTARM_LANES_BINARY
+inline Pack operator+(Pack a, const Pack& c) { return {a.v + c.v}; }
+inline Pack operator-(Pack a, const Pack& c) { return {a.v - c.v}; }
+inline Pack operator*(Pack a, const Pack& c) { return {a.v * c.v}; }
 inline Pack& operator+=(Pack& a, const Pack& c) { return a = a + c; }
 inline Pack abs(Pack a) {
-  for (auto& v : a.b) {
-    I4 bits;
-    std::memcpy(&bits, &v, sizeof v);
-    bits &= std::int64_t(0x7fffffffffffffff);
-    std::memcpy(&v, &bits, sizeof v);
-  }
+  IV bits;
+  std::memcpy(&bits, &a.v, sizeof a.v);
+  bits &= std::int64_t(0x7fffffffffffffff);
+  std::memcpy(&a.v, &bits, sizeof a.v);
   return a;
 }
 

@@ -4,6 +4,7 @@
 
 #include "kinsol_newton.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace softarm {
@@ -31,25 +32,34 @@ struct ShootingSolver::Impl {
   bool pend_valid = false;
   Vec6 pend_x;
   bool first_eval = true;
-  // Fuse the first residual with the Jacobian unless the guesses have been exact (a caller
-  // that knows the base wrench): then one scalar integration is all a step needs.
-  bool fuse_first = true;
+  // Fuse the first residual with the Jacobian unless the guesses are often converged already
+  // (a caller that knows the base wrench, a rod come to rest): then one scalar integration is
+  // all such a step needs. With a pass of 4 lanes costing about 1.33 scalar integrations, fusing
+  // pays while fewer than about 40 % of the guesses converge; guess_ok is a running mean.
+  double guess_ok = 0.0;
+  bool fuse_first() const { return guess_ok < 0.4; }
 
   static double fd_step(double x) { return 1.5e-8 * std::max(1.0, std::fabs(x)); }
 
-  // F(x) (lane 0) and three forward-difference columns `c0 .. c0 + 2` in one lane pass; each
+  // F(x) (lane 0) and the forward-difference columns c0 .. c0 + nc - 1 in one lane pass; each
   // pass differences against its own base lane, so every column sees the same arithmetic.
-  bool lane_pass(const double* x, int c0, double* f) {
-    static_assert(ArcLength::kMaxLanes == 4, "one pass: the base point and 3 columns");
-    Eigen::Matrix<double, 6, 4> X, F;
+  static constexpr int kPerPass = std::min(6, ArcLength::kMaxLanes - 1);
+  bool lane_pass(const double* x, int c0, int nc, double* f) {
+    Eigen::Matrix<double, 6, ArcLength::kMaxLanes> X, F;
     X.colwise() = Eigen::Map<const Vec6>(x);
-    for (int i = 0; i < 3; ++i) X(c0 + i, i + 1) += fd_step(x[c0 + i]);
+    for (int i = 0; i < nc; ++i) X(c0 + i, i + 1) += fd_step(x[c0 + i]);
     lane_passes++;
-    const bool ok = ode->residual_lanes(X.data(), F.data(), 4);
-    for (int i = 0; i < 3; ++i) pend.col(c0 + i) = (F.col(i + 1) - F.col(0)) / fd_step(x[c0 + i]);
+    const bool ok = ode->residual_lanes(X.data(), F.data(), nc + 1);
+    for (int i = 0; i < nc; ++i) pend.col(c0 + i) = (F.col(i + 1) - F.col(0)) / fd_step(x[c0 + i]);
     if (f)
       for (int i = 0; i < 6; ++i) f[i] = F(i, 0);
     return ok;
+  }
+  // The difference columns from `c0` on, in as few passes as the lane width allows.
+  bool columns_from(const double* x, int c0) {
+    for (int c = c0; c < 6; c += kPerPass)
+      if (!lane_pass(x, c, std::min(kPerPass, 6 - c), nullptr)) return false;
+    return true;
   }
 
   bool scalar_residual(const double* x, double* f) {
@@ -68,12 +78,12 @@ struct ShootingSolver::Impl {
     self->first_eval = false;
     bool ok;
     const bool fresh = self->opt.jacobian == ShootingJacobian::FreshEachSolve || self->need_fd;
-    if (first && fresh && self->fuse_first) {
-      ok = self->lane_pass(x, 0, f);
-      // Already converged: the Jacobian is not needed (the solver integrates x once more to
-      // record the node states).
-      if (ok && Eigen::Map<const Vec6>(f).lpNorm<Eigen::Infinity>() > self->opt.tol) {
-        ok = self->lane_pass(x, 3, nullptr);
+    if (first && fresh && self->fuse_first()) {
+      ok = self->lane_pass(x, 0, kPerPass, f);
+      // KINSOL accepts an initial guess at 0.01 tol: then the rest of the Jacobian is not needed
+      // (the solver integrates x once more to record the node states).
+      if (ok && Eigen::Map<const Vec6>(f).lpNorm<Eigen::Infinity>() > 0.01 * self->opt.tol) {
+        ok = self->columns_from(x, kPerPass);
         self->pend_valid = ok;
         self->pend_x = Eigen::Map<const Vec6>(x);
       }
@@ -95,7 +105,7 @@ struct ShootingSolver::Impl {
       took_fd = true;
     } else if (fresh || self->need_fd || !self->jm_valid) {
       // Forward differences of the tip residual in the scaled base unknowns.
-      if (!self->lane_pass(u0.data(), 0, nullptr) || !self->lane_pass(u0.data(), 3, nullptr)) return 1;
+      if (!self->columns_from(u0.data(), 0)) return 1;
       self->jm = self->pend;
       took_fd = true;
     } else if (self->have_prev) {
@@ -164,7 +174,7 @@ SolveReport ShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x
     total_iters += iters;
     ok = KinsolNewton::ok(flag);
   }
-  s.fuse_first = !(ok && total_iters == 0);
+  s.guess_ok = 0.8 * s.guess_ok + 0.2 * (ok && total_iters == 0 ? 1.0 : 0.0);
   s.solves_since_fd = s.fd_this_solve ? 0 : s.solves_since_fd + 1;
   if (s.opt.jacobian == ShootingJacobian::Broyden &&
       (total_iters > s.opt.refresh_after || (s.opt.refresh_every > 0 && s.solves_since_fd >= s.opt.refresh_every)))

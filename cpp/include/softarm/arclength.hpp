@@ -29,7 +29,10 @@ class ArcLength {
   // Scaled tip residuals of up to kMaxLanes guesses at once, integrated side by side (SIMD
   // across guesses), for difference Jacobians. x, r: 6 x lanes, column-major (one column per
   // guess). Node states are not recorded. Returns false if a lane produced a non-finite value.
-  static constexpr int kMaxLanes = 4;
+#ifndef SOFTARM_LANES
+#define SOFTARM_LANES 4
+#endif
+  static constexpr int kMaxLanes = SOFTARM_LANES;  // 4 (AVX2) or 8 (AVX-512), see CMakeLists.txt
   bool residual_lanes(const double* x, double* r, int lanes);
 
   const RodModel& model() const { return model_; }
