@@ -37,7 +37,9 @@ option(SOFTARM_AVX2 "Compile the core with -mavx2 -mfma when the building CPU su
 if(SOFTARM_AVX2 AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND EXISTS /proc/cpuinfo)
   file(READ /proc/cpuinfo _cpuinfo)
   if(_cpuinfo MATCHES "avx2" AND _cpuinfo MATCHES "fma")
-    target_compile_options(softarm_core PRIVATE -mavx2 -mfma)
+    # PUBLIC: Eigen aligns fixed-size types (e.g. the 24-double State) to 32 bytes with AVX and
+    # to 16 without, so the tests and the bindings must see the core's headers with the same flags.
+    target_compile_options(softarm_core PUBLIC -mavx2 -mfma)
   endif()
   # Optionally the side-by-side integrations of the shooting Jacobian (arclength_lanes.cpp) alone
   # use AVX-512: 8 guesses per pass instead of 4. In isolation a pass of 8 costs 1.3x a pass of 4,
@@ -66,7 +68,7 @@ endif()
 if(SOFTARM_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
-  add_executable(softarm_core_tests cpp/tests/test_core.cpp cpp/tests/test_controller.cpp)
+  add_executable(softarm_core_tests cpp/tests/test_core.cpp cpp/tests/test_controller.cpp cpp/tests/test_multiple_shooting.cpp)
   target_link_libraries(softarm_core_tests PRIVATE softarm_core GTest::gtest GTest::gtest_main)
   include(GoogleTest)
   gtest_discover_tests(softarm_core_tests)

@@ -26,6 +26,8 @@ TrackingController::TrackingController(Simulator& sim, TrackingLaw law_, Feedfor
   pt_.assign(2 * nn_ - 1, PointData{Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero(),
                                      Vec3::Zero(), 0.0, true});
   sl_n_.assign(nn_, Vec3::Zero());
+  node_law_.resize(nn_);
+  for (auto* a : {&node_law_v1_, &node_law_p1_, &node_law_v2_, &node_law_p2_}) a->assign(nn_, 0.0);
   sl_m_.assign(nn_, Vec3::Zero());
   sim.add_term(this);
 }
@@ -130,12 +132,35 @@ void TrackingController::begin_step(double, double) {
   predict_base(nd_[0], md_[0]);
 }
 
+void TrackingController::refresh_node_law(double c0) {
+  if (c0 == node_law_c0_ && node_law_sections_ == ws_.sections_version && node_law_v1_ == v1 &&
+      node_law_p1_ == p1 && node_law_v2_ == v2 && node_law_p2_ == p2)
+    return;
+  node_law_c0_ = c0;
+  node_law_sections_ = ws_.sections_version;
+  // Same sizes: the copies do not allocate.
+  node_law_v1_ = v1, node_law_p1_ = p1, node_law_v2_ = v2, node_law_p2_ = p2;
+  for (int j = 0; j < nn_; ++j) {
+    const int k = 2 * j;
+    Vec3 km1, kv1, kp1, km2, kv2, kp2;
+    gains_at(k, km1, kv1, kp1, km2, kv2, kp2);
+    NodeLaw& g = node_law_[j];
+    const Vec3 den_v = (km1 * (c0 * c0) + kv1 * c0 + kp1).cwiseInverse();
+    const Vec3 den_u = (km2 * (c0 * c0) + kv2 * c0 + kp2).cwiseInverse();
+    g.a_v = km1.cwiseProduct(den_v), g.b_v = kv1.cwiseProduct(den_v), g.p_v = kp1.cwiseProduct(den_v);
+    g.a_u = km2.cwiseProduct(den_u), g.b_u = kv2.cwiseProduct(den_u), g.p_u = kp2.cwiseProduct(den_u);
+    const SectionProps& sec = ws_.sec[k];
+    g.k_se = sec.k_se, g.b_se = sec.b_se, g.k_bt = sec.k_bt, g.b_bt = sec.b_bt;
+    g.vstar = model_.v_star(k), g.ustar = model_.u_star(k);
+  }
+}
+
 void TrackingController::compute_targets(bool dynamic) {
   const double c0 = dynamic ? ws_.c0 : 0.0, c1 = dynamic ? ws_.c1 : 0.0;
   const double c2 = dynamic ? ws_.c2 : 0.0, d1 = dynamic ? ws_.d1 : 0.0;
   const bool bdf = feedforward == Feedforward::Bdf;
+  if (law == TrackingLaw::InverseDynamics) refresh_node_law(c0);
   for (int j = 0; j < nn_; ++j) {
-    const int k = 2 * j;
     rv0_[j] = ref_.v[j];
     ru0_[j] = ref_.u[j];
     if (!dynamic) {
@@ -157,26 +182,19 @@ void TrackingController::compute_targets(bool dynamic) {
     hut0_[j] = c1 * ut1_[j] + c2 * ut2_[j] + d1 * utt1_[j];
     if (law != TrackingLaw::InverseDynamics) continue;
 
-    Vec3 km1, kv1, kp1, km2, kv2, kp2;
-    gains_at(k, km1, kv1, kp1, km2, kv2, kp2);
-    const SectionProps& sec = ws_.sec[k];
-    const Vec3 vs = model_.v_star(k), us = model_.u_star(k);
+    const NodeLaw& g = node_law_[j];
     const Vec3 hv = dynamic ? ws_.hist[ws_.node_slot(j)].hv : Vec3::Zero();
     const Vec3 hu = dynamic ? ws_.hist[ws_.node_slot(j)].hu : Vec3::Zero();
-    for (int i = 0; i < 3; ++i) {
-      // (3.17) with v_t = c0 x + hv, v_tt = c0^2 x + c0 hv + hvt, x = v - v*, solved for x.
-      const double den_v = km1[i] * c0 * c0 + kv1[i] * c0 + kp1[i];
-      const double xv = (km1[i] * (rvtt0_[j][i] - c0 * hv[i] - hvt0_[j][i]) +
-                         kv1[i] * (rvt0_[j][i] - hv[i]) + kp1[i] * (rv0_[j][i] - vs[i])) / den_v;
-      const double den_u = km2[i] * c0 * c0 + kv2[i] * c0 + kp2[i];
-      const double xu = (km2[i] * (rutt0_[j][i] - c0 * hu[i] - hut0_[j][i]) +
-                         kv2[i] * (rut0_[j][i] - hu[i]) + kp2[i] * (ru0_[j][i] - us[i])) / den_u;
-      v_cmd[j][i] = vs[i] + xv;
-      u_cmd[j][i] = us[i] + xu;
-      // Local internal wrench of (3.8) at the commanded strains.
-      nd_[j][i] = sec.k_se[i] * xv + sec.b_se[i] * (c0 * xv + hv[i]);
-      md_[j][i] = sec.k_bt[i] * xu + sec.b_bt[i] * (c0 * xu + hu[i]);
-    }
+    // (3.17) with v_t = c0 x + hv, v_tt = c0^2 x + c0 hv + hvt, x = v - v*, solved for x.
+    const Vec3 xv = g.a_v.cwiseProduct(rvtt0_[j] - c0 * hv - hvt0_[j]) + g.b_v.cwiseProduct(rvt0_[j] - hv) +
+                    g.p_v.cwiseProduct(rv0_[j] - g.vstar);
+    const Vec3 xu = g.a_u.cwiseProduct(rutt0_[j] - c0 * hu - hut0_[j]) + g.b_u.cwiseProduct(rut0_[j] - hu) +
+                    g.p_u.cwiseProduct(ru0_[j] - g.ustar);
+    v_cmd[j] = g.vstar + xv;
+    u_cmd[j] = g.ustar + xu;
+    // Local internal wrench of (3.8) at the commanded strains.
+    nd_[j] = g.k_se.cwiseProduct(xv) + g.b_se.cwiseProduct(c0 * xv + hv);
+    md_[j] = g.k_bt.cwiseProduct(xu) + g.b_bt.cwiseProduct(c0 * xu + hu);
   }
   // Per evaluation point: actuation flag, N^d, M^d (linear between nodes), slopes per interval.
   const double inv_ds = 1.0 / model_.ds();

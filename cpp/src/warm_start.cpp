@@ -41,16 +41,17 @@ bool WarmStart::linear_prediction(Vec6& out) const {
 }
 
 WarmStart::Vec6 WarmStart::guess() {
+  if (next_set_) {  // the caller knows better: no candidates to form or score this step
+    next_set_ = false;
+    choice_ = -1;
+    for (bool& h : have_) h = false;
+    return next_;
+  }
   have_[0] = true;
   cand_[0] = last_;
   have_[1] = count_ >= 3;
   if (have_[1]) cand_[1] = 3.0 * (back(0) - back(1)) + back(2);
   have_[2] = linear_prediction(cand_[2]);
-  if (next_set_) {
-    next_set_ = false;
-    choice_ = -1;
-    return next_;
-  }
   choice_ = have_[best_] ? best_ : 0;
   return cand_[choice_];
 }

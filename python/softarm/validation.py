@@ -182,16 +182,9 @@ def trapezoidal_frequency(f_hz: float, dt: float) -> float:
     return (2 / dt) * np.arctan(w * dt / 2) / (2 * np.pi)
 
 
-def cantilever_frequency_cases(N: int = 40, dt: float = 2e-3, duration: float = 1.2) -> list[Row]:
-    """First two bending frequencies of the steel cantilever against Euler-Bernoulli.
-
-    The rod is deflected statically by a tip force and an opposite load on its outer half (so
-    both modes are present), released over 10 ms, and the tip motion is fitted by two
-    sinusoids. Integrated with the trapezoidal rule (alpha = -0.5, no numerical damping), whose
-    frequency shift is known exactly: the expected value is the Euler-Bernoulli frequency seen
-    through that rule (mode 1 shifts 0.04 %, mode 2 1.6 % at dt = 2 ms; single shooting cannot
-    go to much smaller dt on this rod, see docs/cosserat.md). The raw comparison is reported too.
-    """
+def _cantilever_frequencies(N: int, dt: float, duration: float) -> tuple[list[float], list[float]]:
+    """Euler-Bernoulli and measured first two bending frequencies [Hz] of the released steel
+    cantilever, trapezoidal rule (see cantilever_frequency_cases)."""
     r, L, E, rho = 1e-3, 0.5, 200e9, 8000.0
     rod = Rod(length=L, N=N, radius=r, E=E, poisson=0.3, density=rho)
     sim = Simulator(rod, dt=dt, alpha=-0.5)
@@ -208,12 +201,31 @@ def cantilever_frequency_cases(N: int = 40, dt: float = 2e-3, duration: float = 
     keep = traj.t > ramp
     t, x = traj.t[keep], traj.tip_position[keep, 0]
     f_eb = [(b**2) / (2 * np.pi * L**2) * np.sqrt(EI / rhoA) for b in BETA_L[:2]]
-    f = _fit_frequencies(t, x, _spectral_peaks(t, x, 2))
+    return f_eb, _fit_frequencies(t, x, _spectral_peaks(t, x, 2))
+
+
+def cantilever_frequency_cases(N: int = 40, dt: float = 2e-3, duration: float = 1.2) -> list[Row]:
+    """First two bending frequencies of the steel cantilever against Euler-Bernoulli.
+
+    The rod is deflected statically by a tip force and an opposite load on its outer half (so
+    both modes are present), released over 10 ms, and the tip motion is fitted by two
+    sinusoids. Integrated with the trapezoidal rule (alpha = -0.5, no numerical damping), whose
+    frequency shift is known exactly, tan(w_d dt / 2) = w dt / 2: at N = 40, dt = 2 ms the
+    expected value is the Euler-Bernoulli frequency seen through that rule (mode 2 shifts 1.6 %).
+    The raw comparison of both modes runs at dt = 1 ms (shift 0.4 % for mode 2) with N = 80:
+    at N = 40 the trapezoidal rule's undamped axial oscillation grows at that dt (the energy
+    rises a thousandfold by t = 0.8 s, whichever solver converges the steps; docs/cosserat.md).
+    """
+    f_eb, f = _cantilever_frequencies(N, dt, duration)
     rows = []
     for k in range(2):
         rows.append(Row(f"cantilever bending mode {k + 1} [Hz] (EB through trapezoidal, dt={dt:g})",
                         trapezoidal_frequency(f_eb[k], dt), f[k], 5e-3))
-    rows.append(Row("cantilever bending mode 1 [Hz] (EB, raw)", f_eb[0], f[0], 5e-3))
+    rows.append(Row(f"cantilever bending mode 1 [Hz] (EB, raw, dt={dt:g})", f_eb[0], f[0], 5e-3))
+    f_eb, f = _cantilever_frequencies(2 * N, dt / 2, duration)
+    for k in range(2):
+        rows.append(Row(f"cantilever bending mode {k + 1} [Hz] (EB, raw, N={2 * N}, dt={dt / 2:g})",
+                        f_eb[k], f[k], 5e-3))
     return rows
 
 

@@ -107,6 +107,18 @@ class TrackingController : public NodeTerm {
   };
   std::vector<PointData> pt_;
   std::vector<Vec3> sl_n_, sl_m_;  // N^d_s, M^d_s per interval
+  // (3.17) solved for the commanded strain deviation, per node: x = a (.) (vbar_tt - ...) +
+  // b (.) (vbar_t - v_h) + p (.) (vbar - v*), the gains (3.11) divided by K_m c0^2 + K_v c0 + K_p.
+  // Depends on c0, the sections and the gain coefficients only: refreshed when one changes.
+  struct NodeLaw {
+    Vec3 a_v, b_v, p_v, a_u, b_u, p_u;
+    Vec3 k_se, b_se, k_bt, b_bt, vstar, ustar;
+  };
+  std::vector<NodeLaw> node_law_;
+  double node_law_c0_ = -1.0;
+  long node_law_sections_ = -1;
+  std::vector<double> node_law_v1_, node_law_p1_, node_law_v2_, node_law_p2_;  // made with these
+  void refresh_node_law(double c0);
   long seen_steps_ = -1;
   long sections_seen_ = -1;  // Workspace::sections_version of the section data in pt_
   bool have_pending_ = false;
