@@ -10,6 +10,16 @@
 #include <vector>
 
 namespace softarm {
+
+// The committed state of node j in the State layout (p, R by columns, n, m, q, w).
+static void store_node_state(const NodeStates& s, int j, double* o) {
+  Eigen::Map<Vec3>{o} = s.p[j];
+  Eigen::Map<Mat3>(o + 3) = s.R[j];
+  Eigen::Map<Vec3>(o + 12) = s.n[j];
+  Eigen::Map<Vec3>(o + 15) = s.m[j];
+  Eigen::Map<Vec3>(o + 18) = s.q[j];
+  Eigen::Map<Vec3>(o + 21) = s.w[j];
+}
 namespace {
 
 constexpr int kZ = 18;     // interior unknowns per shooting node: p, theta, n, m, q, w
@@ -154,12 +164,7 @@ struct MultipleShootingSolver::Impl {
     for (int i = 1; i < M; ++i) {
       const int j = jb[i];
       double* o = out + 6 + kNode * (i - 1);
-      Eigen::Map<Vec3>{o} = ws.cur.p[j];
-      Eigen::Map<Mat3>(o + 3) = ws.cur.R[j];
-      Eigen::Map<Vec3>(o + 12) = ws.cur.n[j];
-      Eigen::Map<Vec3>(o + 15) = ws.cur.m[j];
-      Eigen::Map<Vec3>(o + 18) = ws.cur.q[j];
-      Eigen::Map<Vec3>(o + 21) = ws.cur.w[j];
+      store_node_state(ws.cur, j, o);
     }
   }
 
@@ -339,12 +344,7 @@ struct MultipleShootingSolver::Impl {
         std::copy(src, src + kNode, node);
       } else {
         const int j = jb[i];
-        Eigen::Map<Vec3>{node} = ws.cur.p[j];
-        Eigen::Map<Mat3>(node + 3) = ws.cur.R[j];
-        Eigen::Map<Vec3>(node + 12) = ws.cur.n[j];
-        Eigen::Map<Vec3>(node + 15) = ws.cur.m[j];
-        Eigen::Map<Vec3>(node + 18) = ws.cur.q[j];
-        Eigen::Map<Vec3>(node + 21) = ws.cur.w[j];
+        store_node_state(ws.cur, j, node);
       }
       Rbar[i] = orthonormalize(Eigen::Map<const Mat3>(node + 3));
       for (int k = 0; k < 3; ++k) {

@@ -8,6 +8,7 @@
 
 #include "softarm/multiple_shooting.hpp"
 #include "softarm/stepper.hpp"
+#include "test_rods.hpp"
 
 // Count heap allocations so a test can assert that a time step allocates nothing.
 static std::atomic<long> g_allocs{0};
@@ -20,17 +21,6 @@ void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 using namespace softarm;
-
-static RodSpec steel_rod(int N, double r = 1e-3, double L = 0.5) {
-  RodSpec s;
-  s.length = L;
-  s.n_intervals = N;
-  s.dim_a.assign(N + 1, r);
-  s.E = 200e9;
-  s.G = 200e9 / (2 * 1.3);
-  s.rho = 8000;
-  return s;
-}
 
 TEST(Rod, RejectsBadInput) {
   RodSpec s = steel_rod(10);

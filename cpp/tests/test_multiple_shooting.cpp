@@ -7,21 +7,11 @@
 
 #include "softarm/multiple_shooting.hpp"
 #include "softarm/stepper.hpp"
+#include "test_rods.hpp"
 
 using namespace softarm;
 
 namespace {
-
-RodSpec steel(int N) {
-  RodSpec s;
-  s.length = 0.5;
-  s.n_intervals = N;
-  s.dim_a.assign(N + 1, 1e-3);
-  s.E = 200e9;
-  s.G = s.E / 2.6;
-  s.rho = 8000;
-  return s;
-}
 
 struct Release {
   double e_min = INFINITY, e_max = -INFINITY, e_ref = 0;
@@ -34,7 +24,7 @@ struct Release {
 // 10 ms by a cosine ramp; then free vibration. No damping and, after the release, no external
 // force: the trapezoidal rule keeps the energy constant (up to its nonlinear error).
 Release run_release(int N, double dt, double t_end, std::unique_ptr<BoundarySolver> solver) {
-  RodModel model(steel(N));
+  RodModel model(steel_rod(N));
   Simulator sim(model, dt, -0.5, std::move(solver));
   Workspace& ws = sim.workspace();
   const double L = 0.5, EI = 200e9 * M_PI * 1e-12 / 4;
