@@ -68,12 +68,18 @@ class Simulator:
         Number of multiple-shooting segments (0: about 5 intervals each, 2..8).
     tol : float
         Shooting tolerance on the scaled tip residual (force / (E I / L^2), moment / (E I / L)).
+    jacobian : str
+        Single shooting's Jacobian: "fresh" (default; a difference Jacobian at the first iterate
+        of every step, integrated 4 guesses at a time, then Broyden updates: about one Newton
+        iteration per step with the warm-start prediction) or "broyden" (Broyden updates kept
+        across steps, refreshed after slow steps).
     """
 
     def __init__(self, rod: Rod, dt: float, alpha: float = 0.0, *, gravity=(0.0, 0.0, 0.0),
                  fluid_density: float = 0.0, drag=0.0, tip_mass: float = 0.0,
                  solver: str = "auto", segments: int = 0,
-                 tol: float | None = None, max_iterations: int | None = None):
+                 tol: float | None = None, max_iterations: int | None = None,
+                 jacobian: str = "fresh"):
         if not isinstance(rod, Rod):
             raise TypeError(f"rod must be a softarm.Rod, got {type(rod).__name__}")
         for name, val in (("dt", dt), ("alpha", alpha)):
@@ -85,7 +91,9 @@ class Simulator:
             raise ValueError(f"alpha (BDF-alpha parameter) must be in [-0.5, 0], got {alpha}")
         self.rod = rod
         self.model = rod.model()
-        kw = {"solver": solver, "segments": int(segments)}
+        if jacobian not in ("fresh", "broyden"):
+            raise ValueError(f"jacobian must be 'fresh' or 'broyden', got {jacobian!r}")
+        kw = {"solver": solver, "segments": int(segments), "jacobian": jacobian}
         if tol is not None:
             kw["tol"] = float(tol)
         if max_iterations is not None:

@@ -110,3 +110,19 @@ def test_hydrogel_arm_in_water_runs_and_sags_down():
     traj = sim.run(duration=3.0, record=("p",))
     assert traj.tip_position[-1, 2] < -1e-4  # sinks: rho 1300 > water
     assert np.all(np.isfinite(traj["p"]))
+
+
+def test_jacobian_options_agree_and_bad_name_is_rejected():
+    # Both Jacobian models converge to the same tolerance: the trajectories agree to it.
+    tips = []
+    for jac in ("fresh", "broyden"):
+        sim = Simulator(presets.steel_cantilever(N=20), dt=2e-3, solver="shooting", jacobian=jac,
+                        gravity=(-9.81, 0.0, 0.0), tip_mass=0.02)
+        sim.run(n_steps=100)
+        tips.append(sim.tip_position)
+        rep = sim.core.last_report
+        if jac == "fresh":
+            assert rep["lane_passes"] >= 1  # the difference Jacobian comes from lane passes
+    np.testing.assert_allclose(tips[0], tips[1], atol=1e-8)
+    with pytest.raises(ValueError, match="jacobian"):
+        Simulator(presets.steel_cantilever(N=10), dt=2e-3, jacobian="newton")
