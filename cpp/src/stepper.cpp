@@ -127,13 +127,13 @@ void Simulator::commit(bool at_rest) {
                         ws_.c0 * tr.w + h.wh};
     }
   }
-  // prev <- cur <- trial by rotation (the old prev becomes scratch for the next solve).
-  if (!at_rest) std::swap(ws_.slot_prev, ws_.slot_cur);
   if (at_rest) {
     for (auto& q : ws_.trial.q) q.setZero();
     for (auto& w : ws_.trial.w) w.setZero();
+  } else {
+    std::swap(ws_.slot_prev, ws_.slot_cur);  // with the next swap: prev <- cur <- trial
   }
-  std::swap(ws_.slot_cur, ws_.slot_trial);
+  std::swap(ws_.slot_cur, ws_.slot_trial);  // the old prev becomes scratch for the next solve
   std::swap(ws_.cur, ws_.trial);
 }
 
