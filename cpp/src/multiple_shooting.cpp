@@ -11,8 +11,13 @@
 
 namespace softarm {
 
+namespace {
+
+constexpr int kZ = 18;     // interior unknowns per shooting node: p, theta, n, m, q, w
+constexpr int kNode = 24;  // recorded per interior node: p, R (column-major), n, m, q, w
+
 // The committed state of node j in the State layout (p, R by columns, n, m, q, w).
-static void store_node_state(const NodeStates& s, int j, double* o) {
+void store_node_state(const NodeStates& s, int j, double* o) {
   Eigen::Map<Vec3>{o} = s.p[j];
   Eigen::Map<Mat3>(o + 3) = s.R[j];
   Eigen::Map<Vec3>(o + 12) = s.n[j];
@@ -20,10 +25,6 @@ static void store_node_state(const NodeStates& s, int j, double* o) {
   Eigen::Map<Vec3>(o + 18) = s.q[j];
   Eigen::Map<Vec3>(o + 21) = s.w[j];
 }
-namespace {
-
-constexpr int kZ = 18;     // interior unknowns per shooting node: p, theta, n, m, q, w
-constexpr int kNode = 24;  // recorded per interior node: p, R (column-major), n, m, q, w
 
 Mat3 expso3(const Vec3& th) {  // Rodrigues' formula
   const double a = th.norm();
