@@ -1,5 +1,6 @@
 // Internal: one KINSOL Newton solver with a dense linear solver and a user Jacobian, as single
-// shooting configures it (multiple shooting runs its own banded Newton iteration). Owns its vectors, matrix, linear solver and KINSOL memory.
+// shooting configures it (multiple shooting runs its own banded Newton iteration). Owns its
+// vectors, matrix, linear solver and KINSOL memory.
 #pragma once
 #include <kinsol/kinsol.h>
 #include <nvector/nvector_serial.h>
