@@ -82,7 +82,11 @@ void Simulator::update_history(bool dynamic) {
   for (int i = 0; i < ns; ++i) {
     SlotHistory& h = ws_.hist[i];
     if (dynamic) {
-      const SlotValues &x1 = ws_.slot_cur[i], &x2 = ws_.slot_prev[i], &xt = ws_.slot_rate[i];
+      const SlotValues &x1 = ws_.slot_cur[i], &x2 = ws_.slot_prev[i];
+      // The last stage of interval j sits at node j + 1: its d1 term takes that node's rate
+      // (slot 4j + 4, the tip slot for j = N - 1). With a rate of its own, the trapezoidal rule
+      // (d1 = -1) amplified a free period-2 rate mode there (docs/cosserat.md); d1 = 0 for BDF2.
+      const SlotValues& xt = ws_.slot_rate[i % 4 == 3 ? i + 1 : i];
       // c0 v* + v_h with c0 + c1 + c2 = 0: only deviations from v*, u* enter.
       h.hv = c1 * x1.ev + c2 * x2.ev + d1 * xt.ev;
       h.hu = c1 * x1.eu + c2 * x2.eu + d1 * xt.eu;

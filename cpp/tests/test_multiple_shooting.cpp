@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "softarm/multiple_shooting.hpp"
 #include "softarm/stepper.hpp"
@@ -57,8 +58,7 @@ Release run_release(int N, double dt, double t_end, std::unique_ptr<BoundarySolv
 }  // namespace
 
 TEST(MultipleShooting, TrapezoidalReleaseAtOneMillisecondConservesEnergy) {
-  // N = 80: at N = 40 the trapezoidal discretization itself has a growing axial oscillation
-  // (energy x1000 by t ~ 0.7 s whichever solver converges the steps), at N = 80 it stays bounded.
+  // N = 80: the slowest growth of the trapezoidal rule's spurious mode (see the next tests).
   const Release r = run_release(80, 1e-3, 1.2, std::make_unique<AutoSolver>(ShootingOptions{}, MultipleShootingOptions{}));
   EXPECT_NEAR(r.t_end, 1.2, 1e-9);
   EXPECT_LT((r.e_max - r.e_min) / r.e_ref, 1e-3);  // measured 3e-4
@@ -78,4 +78,17 @@ TEST(MultipleShooting, FewIterationsAtHalfAMillisecond) {
   // The energy measure (nodal quadrature) fluctuates by 1.8e-3 here, as with single shooting.
   EXPECT_LT((m.e_max - m.e_min) / m.e_ref, 3e-3);
   EXPECT_NEAR(m.e_max, s.e_max, 1e-6 * s.e_max);
+}
+
+TEST(MultipleShooting, TrapezoidalRunStaysBoundedForSeconds) {
+  // The trapezoidal rule maps spurious right-half-plane eigenvalues of the RK4 stage-slot scheme
+  // outside the unit circle; with the last stage's rate taken from its node (update_history) the
+  // growth is slow: energy within 1.4e-3 over 5 s at N = 40, dt = 2 ms, and over 3 s at
+  // dt = 1 ms (it still grows later: 5.9 by 5 s at 1 ms). Before, the dt = 2 ms run failed at
+  // t = 3.5 s and the dt = 1 ms run at t = 0.8 s.
+  for (const auto& [dt, t_end] : {std::pair{2e-3, 5.0}, std::pair{1e-3, 3.0}}) {
+    const Release r = run_release(40, dt, t_end, std::make_unique<AutoSolver>(ShootingOptions{}, MultipleShootingOptions{}));
+    EXPECT_NEAR(r.t_end, t_end, 1e-9);
+    EXPECT_LT((r.e_max - r.e_min) / r.e_ref, 5e-3) << "dt " << dt;
+  }
 }

@@ -212,9 +212,8 @@ def cantilever_frequency_cases(N: int = 40, dt: float = 2e-3, duration: float = 
     sinusoids. Integrated with the trapezoidal rule (alpha = -0.5, no numerical damping), whose
     frequency shift is known exactly, tan(w_d dt / 2) = w dt / 2: at N = 40, dt = 2 ms the
     expected value is the Euler-Bernoulli frequency seen through that rule (mode 2 shifts 1.6 %).
-    The raw comparison of both modes runs at dt = 1 ms (shift 0.4 % for mode 2) with N = 80:
-    at N = 40 the trapezoidal rule's undamped axial oscillation grows at that dt (the energy
-    rises a thousandfold by t = 0.8 s, whichever solver converges the steps; docs/cosserat.md).
+    The raw comparison of both modes runs at dt / 2 = 1 ms, where the rule shifts mode 2 by
+    0.4 % (multiple shooting converges the steps there; docs/cosserat.md).
     """
     f_eb, f = _cantilever_frequencies(N, dt, duration)
     rows = []
@@ -222,9 +221,9 @@ def cantilever_frequency_cases(N: int = 40, dt: float = 2e-3, duration: float = 
         rows.append(Row(f"cantilever bending mode {k + 1} [Hz] (EB through trapezoidal, dt={dt:g})",
                         trapezoidal_frequency(f_eb[k], dt), f[k], 5e-3))
     rows.append(Row(f"cantilever bending mode 1 [Hz] (EB, raw, dt={dt:g})", f_eb[0], f[0], 5e-3))
-    f_eb, f = _cantilever_frequencies(2 * N, dt / 2, duration)
+    f_eb, f = _cantilever_frequencies(N, dt / 2, duration)
     for k in range(2):
-        rows.append(Row(f"cantilever bending mode {k + 1} [Hz] (EB, raw, N={2 * N}, dt={dt / 2:g})",
+        rows.append(Row(f"cantilever bending mode {k + 1} [Hz] (EB, raw, dt={dt / 2:g})",
                         f_eb[k], f[k], 5e-3))
     return rows
 
