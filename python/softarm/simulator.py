@@ -52,7 +52,9 @@ class Simulator:
         Time step [s].
     alpha : float
         BDF-alpha parameter in [-0.5, 0]: 0 is the dissertation's BDF2 (3.3), -0.5 the
-        (energy-conserving) trapezoidal rule.
+        (energy-conserving) trapezoidal rule. The trapezoidal rule is only marginally stable
+        with the RK4 stage histories: a spurious mode grows after seconds to tens of seconds
+        (docs/cosserat.md); use -0.45 for long undamped runs.
     gravity : array (3,)
         Gravitational acceleration g [m/s^2], global frame.
     fluid_density : float
