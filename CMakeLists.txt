@@ -23,6 +23,8 @@ add_library(softarm_core STATIC
   cpp/src/shooting.cpp
   cpp/src/multiple_shooting.cpp
   cpp/src/stepper.cpp
+  cpp/src/statics.cpp
+  cpp/src/convergence_advice.cpp
   cpp/src/controller.cpp
 )
 target_include_directories(softarm_core PUBLIC cpp/include)

@@ -81,7 +81,8 @@ Vec3 finite3(const char* name, const Vec3& v) {
 
 RodModel make_model(double length, int N, const std::string& shape, Vec1 dim_a, Vec1 dim_b, double E,
                     double G, double rho, double tau, nb::object b_se, nb::object b_bt,
-                    nb::object v_star, nb::object u_star, const Vec3& p0, const Mat3& R0) {
+                    nb::object v_star, nb::object u_star, const Vec3& p0, const Mat3& R0,
+                    double shear_coefficient) {
   RodSpec s;
   s.length = length;
   s.n_intervals = N;
@@ -94,7 +95,8 @@ RodModel make_model(double length, int N, const std::string& shape, Vec1 dim_a, 
   s.G = G;
   s.rho = rho;
   s.tau = tau;
-  if (N < 2) throw InvalidArgument("N (number of intervals, ds = L/N) must be >= 2");
+  s.shear_coefficient = shear_coefficient;
+  if (N < 4) throw InvalidArgument("N (number of intervals, ds = L/N) must be >= 4");
   const size_t nn = static_cast<size_t>(N) + 1;
   if (!b_se.is_none()) s.b_se = to_vec_rows("b_se", nb::cast<Rows3>(b_se), nn);
   if (!b_bt.is_none()) s.b_bt = to_vec_rows("b_bt", nb::cast<Rows3>(b_bt), nn);
@@ -125,11 +127,33 @@ nb::dict report_dict(const SolveReport& r) {
   return d;
 }
 
+PyObject* convergence_error_type = nullptr;
+
 }  // namespace
 
 NB_MODULE(_core, m) {
   m.doc() = "softarm C++ core: Cosserat rod dynamics (Section 3.1.1 of the dissertation)";
-  nb::exception<ConvergenceError>(m, "ConvergenceError", PyExc_RuntimeError);
+  // A RuntimeError subclass whose instances carry the failure's numbers as attributes.
+  convergence_error_type = PyErr_NewExceptionWithDoc(
+      "softarm._core.ConvergenceError",
+      "A boundary-value solve did not converge. Attributes: residual (scaled max-norm), t [s], "
+      "iterations, flag, solver, advice.",
+      PyExc_RuntimeError, nullptr);
+  m.attr("ConvergenceError") = nb::handle(convergence_error_type);
+  nb::register_exception_translator([](const std::exception_ptr& p, void*) {
+    try {
+      std::rethrow_exception(p);
+    } catch (const ConvergenceError& e) {
+      nb::object err = nb::handle(convergence_error_type)(nb::str(e.what()));
+      err.attr("residual") = e.residual;
+      err.attr("t") = e.t;
+      err.attr("iterations") = e.iterations;
+      err.attr("flag") = e.flag;
+      err.attr("solver") = nb::str(e.solver.c_str());
+      err.attr("advice") = nb::str(e.advice.c_str());
+      PyErr_SetObject(convergence_error_type, err.ptr());
+    }
+  });
   bind_controller(m);
 
   nb::class_<RodModel>(m, "RodModel")
@@ -137,6 +161,8 @@ NB_MODULE(_core, m) {
       .def_prop_ro("length", [](const RodModel& r) { return r.spec().length; })
       .def_prop_ro("ds", &RodModel::ds)
       .def_prop_ro("alpha_c", &RodModel::alpha_c)
+      .def_prop_ro("shear_coefficient", &RodModel::shear_coefficient,
+                   "Timoshenko shear coefficient kappa of K_se = diag(kappa G A, kappa G A, E A).")
       .def("section", [](const RodModel& r, int k) {
         if (k < 0 || k >= r.n_points()) throw nb::index_error("point index out of range");
         SectionProps s = r.section(k);
@@ -152,7 +178,7 @@ NB_MODULE(_core, m) {
 
   m.def("make_model", &make_model, "length"_a, "N"_a, "shape"_a, "dim_a"_a, "dim_b"_a, "E"_a, "G"_a,
         "rho"_a, "tau"_a, "b_se"_a.none(), "b_bt"_a.none(), "v_star"_a.none(), "u_star"_a.none(),
-        "p0"_a, "R0"_a, "Build a validated rod model; node arrays have N+1 rows.");
+        "p0"_a, "R0"_a, "shear_coefficient"_a = 0.0, "Build a validated rod model; node arrays have N+1 rows.");
 
   nb::class_<Simulator>(m, "Simulator")
       .def("__init__", [](Simulator* self, const RodModel& model, double dt, double alpha,
@@ -180,6 +206,7 @@ NB_MODULE(_core, m) {
         else if (solver == "auto") bs = std::make_unique<AutoSolver>(o, mo);
         else throw InvalidArgument("solver must be 'auto', 'shooting' or 'multiple_shooting', got '" + solver + "'");
         new (self) Simulator(model, dt, alpha, std::move(bs));
+        self->set_solver_name(solver);
       }, "model"_a, "dt"_a, "alpha"_a, "solver"_a = "auto", "tol"_a = ShootingOptions{}.tol,
          "max_iterations"_a = ShootingOptions{}.max_iterations, "jacobian"_a = "fresh",
          "refresh_after"_a = ShootingOptions{}.refresh_after,
@@ -198,6 +225,18 @@ NB_MODULE(_core, m) {
         nb::gil_scoped_release nogil;
         s.solve_static(k);
       }, "continuation_steps"_a = 1)
+      .def("solve_static_at", [](Simulator& s, double load_scale, const Eigen::Matrix<double, 6, 1>& guess) {
+        Eigen::Matrix<double, 6, 1> x = guess;
+        SolveReport r;
+        {
+          nb::gil_scoped_release nogil;
+          r = s.solve_static_at(load_scale, x);
+        }
+        return nb::make_tuple(report_dict(r), x);
+      }, "load_scale"_a, "guess"_a,
+         "One static solve at load_scale x the loads from the scaled base unknowns; returns "
+         "(report, x). Commits the state only when converged; never raises ConvergenceError.")
+      .def_prop_ro("solver_name", &Simulator::solver_name)
       .def("reset", &Simulator::reset, "t"_a = 0.0)
       .def("set_dim_scale", &Simulator::set_dim_scale, "scale"_a)
       .def_prop_ro("time", &Simulator::time)
@@ -219,6 +258,11 @@ NB_MODULE(_core, m) {
       .def_prop_rw("drag", [](Simulator& s) { return s.workspace().env.drag; },
                    [](Simulator& s, const Mat3& C) {
                      if (!C.allFinite()) throw InvalidArgument("drag must be finite");
+                     // Square-law drag dissipates only for a positive semidefinite C.
+                     const Eigen::SelfAdjointEigenSolver<Mat3> es(0.5 * (C + C.transpose()));
+                     if (es.eigenvalues().minCoeff() < 0)
+                       throw InvalidArgument("drag must be >= 0 (positive semidefinite C [kg/m^2]); "
+                                             "negative drag injects energy");
                      s.workspace().env.drag = C;
                    })
       .def_prop_rw("tip_force", [](Simulator& s) { return s.workspace().tip.force; },

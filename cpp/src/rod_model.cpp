@@ -1,5 +1,6 @@
 #include "softarm/rod_model.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -23,14 +24,25 @@ std::vector<T> to_points(const std::vector<T>& nodes) {
 
 }  // namespace
 
+double default_shear_coefficient(SectionShape shape, double nu) {
+  nu = std::min(0.5, std::max(-0.99, nu));
+  if (shape == SectionShape::Circular) return 6.0 * (1 + nu) * (1 + nu) / (7 + 12 * nu + 4 * nu * nu);
+  return 10.0 * (1 + nu) / (12 + 11 * nu);
+}
+
 RodModel::RodModel(const RodSpec& s) : spec_(s) {
   require(std::isfinite(s.length) && s.length > 0, "length must be a positive finite number [m]");
-  require(s.n_intervals >= 2, "N (number of intervals, ds = L/N) must be >= 2");
+  // Below 4 RK4 intervals even the elastica at alpha = 10 misses its tip by > 0.3 % of L (rod.py).
+  require(s.n_intervals >= 4, "N (number of intervals, ds = L/N) must be >= 4");
   const size_t nn = static_cast<size_t>(s.n_intervals) + 1;
   require(std::isfinite(s.E) && s.E > 0, "E (Young's modulus) must be positive [Pa]");
   require(std::isfinite(s.G) && s.G > 0, "G (shear modulus) must be positive [Pa]");
   require(std::isfinite(s.rho) && s.rho > 0, "rho (density) must be positive [kg/m^3]");
   require(std::isfinite(s.tau) && s.tau >= 0, "tau (damping time) must be >= 0 [s]");
+  require(std::isfinite(s.shear_coefficient) && s.shear_coefficient >= 0,
+          "shear_coefficient must be > 0 (0 chooses the default from the section and E/G)");
+  kappa_ = s.shear_coefficient > 0 ? s.shear_coefficient
+                                   : default_shear_coefficient(s.shape, s.E / (2.0 * s.G) - 1.0);
   {
     std::ostringstream m;
     m << "section dimension array must have N+1 = " << nn << " entries, got " << s.dim_a.size();
@@ -90,7 +102,7 @@ SectionProps RodModel::section(int k, double scale) const {
     torsion = c * d * d * d * (1.0 / 3.0 - 0.21 * (d / c) * (1.0 - std::pow(d / c, 4) / 12.0));
   }
   const double G = spec_.G, E = spec_.E;
-  // (3.9): K_se = diag(alpha_c G, alpha_c G, E) A, K_bt = diag(E Ix, E Iy, G J).
+  // (3.9): K_se = diag(kappa G, kappa G, E) A (kappa: alpha_c of (3.9), see rod_model.hpp), K_bt = diag(E Ix, E Iy, G J).
   p.k_se = Vec3(alpha_c() * G * p.area, alpha_c() * G * p.area, E * p.area);
   p.k_bt = Vec3(E * p.inertia.x(), E * p.inertia.y(), G * torsion);
   if (bse_pts_.empty()) {

@@ -1,5 +1,7 @@
 #include "softarm/stepper.hpp"
 
+#include "softarm/convergence_advice.hpp"
+
 #include <cmath>
 #include <sstream>
 #include <utility>
@@ -107,11 +109,18 @@ void Simulator::update_history(bool dynamic) {
 }
 
 void Simulator::throw_failure(const char* what) const {
+  FailureCase fc{what, solver_name_, report_, model_, ws_, dt_, alpha_};
   std::ostringstream m;
   m << what << " did not converge at t = " << ws_.t << " s: scaled tip residual " << report_.residual
-    << " after " << report_.iterations << " iterations (solver flag " << report_.flag
-    << "); try a smaller load increment, a different dt, or more nodes";
-  throw ConvergenceError(m.str(), report_.residual);
+    << " after " << report_.iterations << " iterations (solver " << solver_name_ << ", flag "
+    << report_.flag << ")";
+  ConvergenceError e(m.str() + ". " + convergence_advice(fc), report_.residual);
+  e.t = ws_.t;
+  e.iterations = report_.iterations;
+  e.flag = report_.flag;
+  e.solver = solver_name_;
+  e.advice = convergence_advice(fc);
+  throw e;
 }
 
 void Simulator::commit(bool at_rest) {

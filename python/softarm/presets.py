@@ -30,7 +30,7 @@ def hydrogel_arm(tapered: bool = True, N: int | None = None, **kw) -> Rod:
     period = section("hydrogel_arm_ch3_2")["vibration_test"]["period_s"]
     args = {"E": t["E_hydrogel_Pa"], "density": t["rho_hydrogel_kg_m3"], "poisson": 0.5, "tau": 2 * period}
     args.update(kw)
-    N = int(N or t["N_nodes"])
+    N = t["N_nodes"] if N is None else N  # N = 0 is an error (Rod checks), not "the default"
     if tapered:
         return Rod.tapered(t["L_m"], N, t["r_proximal_m"], t["r_distal_m"], **args)
     return Rod(length=t["L_m"], N=N, radius=t["r_proximal_m"], **args)
@@ -48,7 +48,7 @@ def silicone_table_3_1_literal(tapered: bool = True, N: int | None = None, **kw)
     period = section("hydrogel_arm_ch3_2")["vibration_test"]["period_s"]
     args = {"E": t["E_silicone_Pa"], "density": t["rho_silicone_kg_m3"], "poisson": 0.5, "tau": 2 * period}
     args.update(kw)
-    N = int(N or t["N_nodes"])
+    N = t["N_nodes"] if N is None else N  # N = 0 is an error (Rod checks), not "the default"
     L, rp, rd = 10 * t["L_m"], 10 * t["r_proximal_m"], 10 * t["r_distal_m"]
     if tapered:
         return Rod.tapered(L, N, rp, rd, **args)

@@ -61,6 +61,13 @@ class Rod:
     poisson : float
         Poisson ratio used when G is not given (default 0.5: incompressible, the Cosserat
         assumption of Section 3.1.1), G = E / (2 (1 + poisson)).
+    shear_coefficient : float, optional
+        Timoshenko shear coefficient kappa in K_se = diag(kappa G A, kappa G A, E A) (alpha_c
+        of (3.9)). Default from the section and the Poisson ratio nu = E / (2 G) - 1 (clamped
+        to [-0.99, 0.5]): circular 6 (1 + nu)^2 / (7 + 12 nu + 4 nu^2) (Timoshenko 1922; 27/28
+        at nu = 0.5, the value Kaneko 1975 found best and PyElastica uses), rectangular
+        10 (1 + nu) / (12 + 11 nu) (Cowper 1966). The dissertation's 4/3 and 3/2 are the ratios
+        of peak to mean shear stress, not shear stiffness factors (docs/cosserat.md, "Shear").
     tau : float
         Damping time [s]: B_se = tau K_se, B_bt = tau K_bt (3.9).
     damping_se, damping_bt : array (N+1, 3), optional
@@ -82,6 +89,7 @@ class Rod:
     height: float | np.ndarray | None = None
     G: float | None = None
     poisson: float = 0.5
+    shear_coefficient: float | None = None
     tau: float = 0.0
     damping_se: np.ndarray | None = None
     damping_bt: np.ndarray | None = None
@@ -157,13 +165,25 @@ class Rod:
         G = self.shear_modulus
         if not (np.isfinite(G) and G > 0):
             raise ValueError(f"G must be positive [Pa], got {G}")
+        kappa = self.shear_coefficient
+        if kappa is not None and not (np.isfinite(kappa) and kappa > 0):
+            raise ValueError(f"shear_coefficient must be positive (or None for the default from "
+                             f"the section and Poisson ratio), got {kappa}")
         return core.make_model(
             float(self.length), int(self.N), shape, a, b, float(self.E), G, float(self.density),
             float(self.tau), _rows3("damping_se", self.damping_se, nn),
             _rows3("damping_bt", self.damping_bt, nn), _rows3("v_star", self.v_star, nn),
-            _rows3("u_star", self.u_star, nn), pos, rot)
+            _rows3("u_star", self.u_star, nn), pos, rot, float(kappa or 0.0))
+
+
+# Fewest RK4 intervals accepted. Below 4 even the validated elastica at alpha = 10 (tip turned
+# by 82 degrees) misses its tip by more than 0.3 % of L (measured: 1.2 % at N = 2, 0.35 % at 3,
+# 0.16 % at 4; docs/cosserat.md, "Resolution"). Larger loads need more: statics.py checks the
+# resolution of the solved shape against its tension or compression.
+MIN_INTERVALS = 4
 
 
 def _check_N(N) -> None:
-    if not isinstance(N, (int, np.integer)) or N < 2:
-        raise ValueError(f"N (number of intervals, ds = L/N) must be an integer >= 2, got {N!r}")
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < MIN_INTERVALS:
+        raise ValueError(f"N (number of intervals, ds = L/N) must be an integer >= "
+                         f"{MIN_INTERVALS}, got {N!r}")

@@ -150,6 +150,12 @@ class Simulator:
             C = np.diag(C)
         if C.shape != (3, 3) or not np.all(np.isfinite(C)):
             raise ValueError(f"drag must be a scalar, (3,) or (3, 3) finite array, got {C.shape}")
+        # Square-law drag dissipates only if C is positive semidefinite: q.C q|q| >= 0 for all
+        # q needs its symmetric part's eigenvalues >= 0 (a negative one injects energy).
+        low = float(np.min(np.linalg.eigvalsh(0.5 * (C + C.T))))
+        if low < 0:
+            raise ValueError(f"drag must be >= 0 (a positive semidefinite C [kg/m^2]; negative drag "
+                             f"injects energy), got smallest eigenvalue {low:g}")
         self._sim.drag = C
 
     @property
@@ -183,7 +189,14 @@ class Simulator:
 
         Each is an array (N+1, 3) or (3,) (the same at every node); None means zero.
         """
-        self._sim.set_external(self._rows("force", force), self._rows("moment", moment))
+        f, l = self._rows("force", force), self._rows("moment", moment)
+        self._sim.set_external(f, l)
+        self._loads = (f, l)
+
+    def _distributed_loads(self) -> tuple[np.ndarray, np.ndarray]:
+        """The distributed force and moment last set through :meth:`set_distributed_load`."""
+        nn = self.rod.n_nodes
+        return getattr(self, "_loads", (np.zeros((nn, 3)), np.zeros((nn, 3))))
 
     def _rows(self, name: str, value) -> np.ndarray:
         nn = self.rod.n_nodes
@@ -205,19 +218,33 @@ class Simulator:
         a = np.broadcast_to(np.asarray(area, dtype=float), (self.rod.n_nodes,))
         if not np.all(np.isfinite(a)) or np.any(a <= 0):
             raise ValueError("area must be positive and finite [m^2]")
-        self._sim.set_dim_scale(np.sqrt(a / self._area0).tolist())
+        self._dim_scale = np.sqrt(a / self._area0)
+        self._sim.set_dim_scale(self._dim_scale.tolist())
 
     # ----- stepping ---------------------------------------------------------------------------
     def step(self) -> None:
         """Advance one time step. Raises ConvergenceError (state unchanged) if the solve fails."""
         self._sim.step()
 
-    def solve_static(self, continuation_steps: int = 1) -> None:
-        """Static equilibrium under the current loads; the rod is then at rest.
+    def solve_static(self, continuation_steps: int | None = None, *, check_stability: bool = True,
+                     follow_unstable: bool = True, max_rotation: float = 0.3):
+        """Stable static equilibrium under the current loads; the rod is then at rest.
 
-        Large loads converge by ``continuation_steps`` equal load increments.
+        By default the loads are raised from zero in adaptive steps (no node turns by more than
+        ``max_rotation`` [rad] per step), the result is checked to be a local energy minimum
+        (smallest eigenvalue of the second variation), and an unstable branch is left along its
+        unstable mode for a stable one (softarm/statics.py). ``continuation_steps=k`` gives k
+        equal increments instead. Raises ConvergenceError if the continuation stalls.
+
+        Returns
+        -------
+        softarm.statics.StaticResult
+            ``stable``, ``eigenvalue`` [1/s^2], steps, iterations, ``min_clearance``.
         """
-        self._sim.solve_static(int(continuation_steps))
+        from softarm.statics import solve_static
+
+        return solve_static(self, continuation_steps, check_stability=check_stability,
+                            follow_unstable=follow_unstable, max_rotation=max_rotation)
 
     def reset(self) -> None:
         """Back to the undeformed rod at rest at t = 0."""
@@ -245,8 +272,17 @@ class Simulator:
             if not (np.isfinite(duration) and duration >= 0):
                 raise ValueError(f"duration must be >= 0 [s], got {duration}")
             n_steps = round(duration / self.dt)
-        if n_steps < 0 or every < 1:
-            raise ValueError("n_steps must be >= 0 and every >= 1")
+            # A duration must be a whole number of steps (up to rounding of the decimal values):
+            # silently running to another time (3e-3 at dt = 2e-3 ran to 4e-3) misleads.
+            if abs(n_steps * self.dt - duration) > 1e-9 * max(duration, self.dt):
+                raise ValueError(
+                    f"duration must be a multiple of dt = {self.dt:g} s, got {duration:g} s "
+                    f"({duration / self.dt:.6g} steps); use duration={max(n_steps, 1) * self.dt:g} "
+                    f"or n_steps=")
+        if not isinstance(n_steps, (int, np.integer)) or n_steps < 0:
+            raise ValueError(f"n_steps must be an integer >= 0, got {n_steps!r}")
+        if not isinstance(every, (int, np.integer)) or every < 1:
+            raise ValueError(f"every must be an integer >= 1, got {every!r}")
         unknown = set(record) - set(_FIELDS)
         if unknown:
             raise ValueError(f"cannot record {sorted(unknown)}; choose from {_FIELDS}")

@@ -20,6 +20,9 @@ struct RodSpec {
   double G = 0.0;             // shear modulus [Pa]
   double rho = 0.0;           // density [kg/m^3]
   double tau = 0.0;           // damping time constant [s]: B = tau K (3.9)
+  // Timoshenko shear coefficient kappa in K_se = diag(kappa G A, kappa G A, E A); 0 chooses
+  // default_shear_coefficient(shape, E / (2 G) - 1).
+  double shear_coefficient = 0.0;
   // Optional explicit damping diagonals per node (N+1 x 3 each); when non-empty they replace tau K.
   std::vector<Vec3> b_se, b_bt;
   std::vector<Vec3> v_star, u_star;  // undeformed strains per node (default (0,0,1), 0)
@@ -35,6 +38,12 @@ struct SectionProps {
   Vec3 b_se, b_bt;      // diagonals of B_se, B_bt
 };
 
+// Timoshenko shear coefficient of a solid section for Poisson ratio nu: circular
+// 6 (1 + nu)^2 / (7 + 12 nu + 4 nu^2) (Timoshenko 1922; Kaneko 1975 found it the best fit for
+// circles, 27/28 at nu = 0.5), rectangular 10 (1 + nu) / (12 + 11 nu) (Cowper 1966).
+// nu is clamped to [-0.99, 0.5], the range of isotropic materials the formulas are meant for.
+double default_shear_coefficient(SectionShape shape, double nu);
+
 class RodModel {
  public:
   explicit RodModel(const RodSpec& spec);  // validates; throws InvalidArgument
@@ -44,7 +53,9 @@ class RodModel {
   int n_nodes() const { return spec_.n_intervals + 1; }
   int n_points() const { return 2 * spec_.n_intervals + 1; }  // nodes and midpoints
   double ds() const { return spec_.length / spec_.n_intervals; }
-  double alpha_c() const { return spec_.shape == SectionShape::Circular ? 4.0 / 3.0 : 1.5; }
+  // The shear coefficient of (3.9) (alpha_c there), as given or by default.
+  double alpha_c() const { return kappa_; }
+  double shear_coefficient() const { return kappa_; }
 
   // Section properties at point k (k = 2 j is node j, k = 2 j + 1 the midpoint of interval j),
   // for the reference (undeformed) section with its dimensions scaled by `dim_scale`.
@@ -54,6 +65,7 @@ class RodModel {
 
  private:
   RodSpec spec_;
+  double kappa_ = 0.0;  // shear coefficient
   std::vector<double> a_pts_, b_pts_;  // section dimensions at points
   std::vector<Vec3> bse_pts_, bbt_pts_;
   std::vector<Vec3> v_star_pts_, u_star_pts_;

@@ -1,6 +1,7 @@
 // Time stepper: BDF-alpha in time (3.3), boundary-value solve in arc length per step (Alg. 4).
 #pragma once
 #include <memory>
+#include <string>
 
 #include "softarm/shooting.hpp"
 
@@ -30,6 +31,13 @@ class Simulator {
   // Static equilibrium under the current loads, reached by `continuation_steps` load
   // increments; the rod is then at rest (the next step starts the time history afresh).
   const SolveReport& solve_static(int continuation_steps = 1);
+  // One static solve at `load_scale` x the current loads from the scaled base unknowns x
+  // (in: guess, out: solution); commits the state (at rest) only when it converges. Does not
+  // throw on non-convergence: the load continuation of softarm/statics.py drives it.
+  const SolveReport& solve_static_at(double load_scale, Eigen::Matrix<double, 6, 1>& x);
+  // Name of the boundary solver, for error messages ("auto", "shooting", ...).
+  void set_solver_name(const std::string& name) { solver_name_ = name; }
+  const std::string& solver_name() const { return solver_name_; }
   // Section size per node relative to the reference (area scales with its square).
   void set_dim_scale(const std::vector<double>& scale);
   // Reset to the undeformed rod at rest at time t.
@@ -55,6 +63,7 @@ class Simulator {
   std::unique_ptr<BoundarySolver> solver_;
   double dt_, alpha_;
   SolveReport report_;
+  std::string solver_name_ = "shooting";
 };
 
 }  // namespace softarm

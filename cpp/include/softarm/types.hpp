@@ -24,9 +24,16 @@ struct InvalidArgument : std::invalid_argument {
   using std::invalid_argument::invalid_argument;
 };
 
-// Thrown when the boundary-value solver does not converge; carries the scaled residual.
+// Thrown when the boundary-value solver does not converge. Carries what Python exposes as
+// attributes of softarm.ConvergenceError: the scaled residual, the time of the failed solve, the
+// iterations, the solver that failed and advice that follows from the case (convergence_advice.hpp).
 struct ConvergenceError : std::runtime_error {
   double residual;
+  double t = 0.0;           // time of the failed step [s] (the step's end time)
+  int iterations = 0;       // nonlinear iterations of the failed solve
+  int flag = 0;             // solver status (SolveReport::flag)
+  std::string solver;       // the boundary solver that failed ("auto", "shooting", ...)
+  std::string advice;       // what may help, derived from the case
   ConvergenceError(const std::string& what, double res) : std::runtime_error(what), residual(res) {}
 };
 
