@@ -44,7 +44,8 @@ class StaticResult:
     Attributes
     ----------
     stable : bool or None
-        Local energy minimum (None when the check was not asked for).
+        Local energy minimum (None when not checked: not asked for, or a tip or distributed
+        moment is applied, a dead moment being non-conservative in three dimensions).
     eigenvalue : float
         Smallest eigenvalue of the second variation against the mass metric, about omega^2 of
         the slowest mode [1/s^2] (negative: unstable); NaN when not checked.
@@ -287,7 +288,11 @@ def solve_static(sim, continuation_steps: int | None = None, *, check_stability:
     followed = 0
     eig, ref = float("nan"), float("nan")
     stable = None
-    if check_stability:
+    # A moment fixed in space is not conservative in three dimensions (its work depends on the
+    # rotation path), so the energy test does not apply: stable stays None.
+    f_user, l_user = sim._distributed_loads()
+    dead_moment = bool(np.any(sim.tip_moment != 0) or np.any(l_user != 0))
+    if check_stability and not dead_moment:
         srep, _ = check(sim)
         for attempt in range(3):
             if srep.stable or not follow_unstable:

@@ -9,13 +9,14 @@ frequencies, energy behaviour of the time integrators, and the order of RK4 in a
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from softarm.rod import Rod
-from softarm.simulator import Simulator
+from softarm.simulator import ConvergenceError, Simulator
 
 # Tip deflection / L of the inextensible elastica under a perpendicular dead tip load,
 # alpha = P L^2 / (E I) (shared/DESIGN.md section 7).
@@ -108,16 +109,147 @@ def torsion_tension_cases(N: int = 40) -> list[Row]:
             Row("tension elongation [m]", F * L / (rod.E * A), sim2.tip_position[2] - L, 1e-3)]
 
 
+def timoshenko_kappa_circle(nu: float) -> float:
+    """Timoshenko's (1922) shear coefficient of a solid circle, 6 (1+nu)^2 / (7 + 12 nu + 4 nu^2).
+
+    Written out here, apart from the rod model, so the shear cases test the model's value.
+    """
+    return 6 * (1 + nu) ** 2 / (7 + 12 * nu + 4 * nu**2)
+
+
 def shear_deflection_case(N: int = 40) -> list[Row]:
     """Small tip load on a stubby rod: Timoshenko deflection P L^3/(3EI) + P L/(kappa G A)."""
-    r, L = 0.05, 0.5
-    rod = Rod(length=L, N=N, radius=r, E=1e7, density=1000.0)
-    EI, GA = _EI(rod), rod.shear_modulus * np.pi * r**2
+    r, L, nu = 0.05, 0.5, 0.5
+    rod = Rod(length=L, N=N, radius=r, E=1e7, density=1000.0, poisson=nu)
+    EI, GA = _EI(rod), rod.E / (2 * (1 + nu)) * np.pi * r**2
     P = 1e-4 * 3 * EI / L**3
     sim = _static(rod, tip_force=(P, 0.0, 0.0))
-    kappa = 4.0 / 3.0  # alpha_c of (3.9): K_se = alpha_c G A, so the shear term is P L / (alpha_c G A)
-    expected = P * L**3 / (3 * EI) + P * L / (kappa * GA)
+    expected = P * L**3 / (3 * EI) + P * L / (timoshenko_kappa_circle(nu) * GA)
     return [Row("small tip load with shear, tip deflection [m]", expected, sim.tip_position[0], 5e-3)]
+
+
+# PyElastica's Timoshenko beam example (examples/TimoshenkoBeamCase): L 3 m, r 0.25 m, E 1e6 Pa,
+# G 1e4 Pa, 15 N end force; its analytic tip deflection (Timoshenko theory with PyElastica's
+# kappa = 27/28) is -0.06777 m.
+PYELASTICA_TIMOSHENKO_TIP_M = -0.06777
+
+
+def timoshenko_cantilever_cases(N: int = 100) -> list[Row]:
+    """PyElastica's Timoshenko cantilever: tip deflection against Timoshenko beam theory,
+    delta = P L^3 / (3 E I) + P L / (kappa G A), kappa from Timoshenko's formula at nu = 0.5
+    (the rod's default; G is given, so nu only enters kappa), and against PyElastica's value."""
+    L, r, E, G, P, nu = 3.0, 0.25, 1e6, 1e4, 15.0, 0.5
+    rod = Rod(length=L, N=N, radius=r, E=E, G=G, poisson=nu, density=5000.0)
+    A, I = np.pi * r**2, np.pi * r**4 / 4
+    sim = _static(rod, tip_force=(-P, 0.0, 0.0))
+    theory = -(P * L**3 / (3 * E * I) + P * L / (timoshenko_kappa_circle(nu) * G * A))
+    tip = float(sim.tip_position[0])
+    return [Row("timoshenko_cantilever tip deflection [m] (Timoshenko theory)", theory, tip, 5e-3),
+            Row("timoshenko_cantilever tip deflection [m] (PyElastica analytic)",
+                PYELASTICA_TIMOSHENKO_TIP_M, tip, 5e-3)]
+
+
+def column(N: int = 40) -> tuple[Rod, float, float]:
+    """The slender rod along +z and its E I, Euler load P_cr = pi^2 E I / (4 L^2) [N]."""
+    rod = slender_rod(N)
+    EI = _EI(rod)
+    return rod, EI, np.pi**2 * EI / (4 * rod.length**2)
+
+
+def buckling_load(N: int = 40) -> float:
+    """Compressive tip load [N] where the straight column's smallest second-variation
+    eigenvalue crosses zero (bisection by Brent's method on the stability check)."""
+    from scipy.optimize import brentq
+
+    rod, _, pcr = column(N)
+    sim = Simulator(rod, dt=1e-3)
+
+    def eig(P):
+        sim.tip_force = (0.0, 0.0, -P)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return sim.solve_static(follow_unstable=False).eigenvalue
+
+    # Bracket from the unloaded rod (stable) to twice the formula's value.
+    return brentq(eig, 0.5 * pcr, 2.0 * pcr, xtol=1e-8 * pcr)
+
+
+def elastica_column_tip(P: float, EI: float, L: float) -> tuple[float, float]:
+    """Post-buckled clamped-free column under a dead compressive end load P: (lateral, axial)
+    tip position [m] from the elliptic integrals, K(k) = sqrt(P / EI) L, lateral 2 k / lambda,
+    axial (2 E(k) - K(k)) / lambda with lambda = sqrt(P / EI), k = sin(tip angle / 2)."""
+    from scipy.optimize import brentq
+    from scipy.special import ellipe, ellipk
+
+    lam = np.sqrt(P / EI)
+    m = brentq(lambda m: ellipk(m) - lam * L, 0.0, 1.0 - 1e-16)
+    return 2 * np.sqrt(m) / lam, (2 * ellipe(m) - ellipk(m)) / lam
+
+
+def buckling_cases(N: int = 40, factors=(1.5, 3.0)) -> list[Row]:
+    """Euler load from the stability check; post-buckled tips from the default solve_static()."""
+    rod, EI, pcr = column(N)
+    rows = [Row("euler_buckling load / (pi^2 E I / (4 L^2))", 1.0, buckling_load(N) / pcr, 5e-3)]
+    for f in factors:
+        sim = Simulator(rod, dt=1e-3)
+        sim.tip_force = (0.0, 0.0, -f * pcr)
+        res = sim.solve_static()
+        lateral, axial = elastica_column_tip(f * pcr, EI, rod.length)
+        tip = sim.tip_position
+        rows += [Row(f"post_buckling {f:g} x Euler: lateral tip / L", lateral / rod.length,
+                     float(np.hypot(tip[0], tip[1])) / rod.length, 5e-3),
+                 Row(f"post_buckling {f:g} x Euler: axial tip / L", axial / rod.length,
+                     float(tip[2]) / rod.length, 5e-3),
+                 Row(f"post_buckling {f:g} x Euler: stable (1 = yes)", 1.0, float(bool(res.stable)), 0.0)]
+    return rows
+
+
+def hanging_soft_arm(N: int = 40, E: float = 1e4) -> Rod:
+    """The soft arm of issue 10: L 0.2 m, r 1 cm, E 10 kPa, rho 1000 kg/m^3, clamped
+    horizontally under gravity (gravity number rho g A L^3 / (E I) = 314)."""
+    return Rod(length=0.2, N=N, radius=0.01, E=E, density=1000.0, base_rotation=_horizontal())
+
+
+def _horizontal() -> np.ndarray:
+    from softarm.presets import horizontal_base
+
+    return horizontal_base()
+
+
+def _potential_energy(sim: Simulator) -> float:
+    """Elastic energy plus the potential of gravity [J] (trapezoidal weights over the nodes)."""
+    rod = sim.rod
+    w = np.full(rod.N + 1, rod.length / rod.N)
+    w[[0, -1]] *= 0.5
+    return float(sim.elastic_energy - np.sum(w * rod.density * rod.area() * (sim.p @ sim.gravity)))
+
+
+def soft_arm_static_cases(N: int = 40) -> list[Row]:
+    """The hanging soft arm from the default solve_static(): stable, not self-intersecting,
+    lower in energy than the full-load single step's equilibrium, and at the tip of a finely
+    resolved continuation (N = 160, at most 0.05 rad per step)."""
+    g = (0.0, 0.0, -9.81)
+    sim = Simulator(hanging_soft_arm(N), dt=1e-3, gravity=g)
+    res = sim.solve_static()
+    rows = [Row("soft_arm_hanging stable (1 = yes)", 1.0, float(bool(res.stable)), 0.0),
+            Row("soft_arm_hanging self-clearance (bound: > 1)", -1.0, -res.min_clearance, 0.0,
+                below=True)]
+    one = Simulator(hanging_soft_arm(N), dt=1e-3, gravity=g)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            one.solve_static(1, check_stability=False)
+        e1 = _potential_energy(one)
+        rows.append(Row("soft_arm_hanging 1 + (energy - single-step equilibrium's) / |that| (bound: < 1)",
+                        1.0, 1.0 + (_potential_energy(sim) - e1) / abs(e1), 0.0, below=True))
+    except ConvergenceError:
+        pass  # the single full-load step found nothing to compare with
+    fine = Simulator(hanging_soft_arm(160), dt=1e-3, gravity=g)
+    fine.solve_static(max_rotation=0.05, check_stability=False)
+    err = float(np.linalg.norm(sim.tip_position - fine.tip_position)) / sim.rod.length
+    rows.append(Row("soft_arm_hanging tip distance to N=160 fine continuation / L + 1", 1.0,
+                    1.0 + err, 5e-3))
+    return rows
 
 
 def _fit_frequencies(t: np.ndarray, y: np.ndarray, guesses: list[float]) -> list[float]:
@@ -282,6 +414,7 @@ def convergence_cases() -> list[Row]:
 def all_cases(quick: bool = False) -> list[dict]:
     """Run every case; ``quick`` skips the frequency run (the slowest)."""
     rows = (elastica_cases() + tip_moment_case() + torsion_tension_cases() + shear_deflection_case()
+            + timoshenko_cantilever_cases() + buckling_cases() + soft_arm_static_cases()
             + energy_cases() + convergence_cases())
     if not quick:
         rows += cantilever_frequency_cases()

@@ -70,10 +70,11 @@ def test_precurved_rod_has_circular_rest_shape():
                                atol=1e-9)
 
 
-def test_rectangular_section_uses_three_halves():
-    rod = Rod(length=1.0, N=10, width=0.02, height=0.01, E=1e7, density=1000)
+def test_rectangular_section_shear_coefficient_is_cowpers():
+    rod = Rod(length=1.0, N=10, width=0.02, height=0.01, E=1e7, density=1000, poisson=0.3)
     m = rod.model()
-    assert m.alpha_c == pytest.approx(1.5)
+    nu = 0.3
+    assert m.shear_coefficient == pytest.approx(10 * (1 + nu) / (12 + 11 * nu))  # Cowper 1966
     sec = m.section(0)
     assert sec["area"] == pytest.approx(2e-4)
     assert sec["inertia"][0] == pytest.approx(0.02 * 0.01**3 / 12)

@@ -29,7 +29,7 @@ struct InvalidArgument : std::invalid_argument {
 // iterations, the solver that failed and advice that follows from the case (convergence_advice.hpp).
 struct ConvergenceError : std::runtime_error {
   double residual;
-  double t = 0.0;           // time of the failed step [s] (the step's end time)
+  double t = 0.0;           // simulator time [s] when the failed solve started (state unchanged)
   int iterations = 0;       // nonlinear iterations of the failed solve
   int flag = 0;             // solver status (SolveReport::flag)
   std::string solver;       // the boundary solver that failed ("auto", "shooting", ...)
