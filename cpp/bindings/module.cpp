@@ -237,6 +237,7 @@ NB_MODULE(_core, m) {
          "One static solve at load_scale x the loads from the scaled base unknowns; returns "
          "(report, x). Commits the state only when converged; never raises ConvergenceError.")
       .def_prop_ro("solver_name", &Simulator::solver_name)
+      .def_prop_ro("n_terms", &Simulator::n_terms, "Number of attached per-node terms (controllers).")
       .def("reset", &Simulator::reset, "t"_a = 0.0)
       .def("set_dim_scale", &Simulator::set_dim_scale, "scale"_a)
       .def_prop_ro("time", &Simulator::time)

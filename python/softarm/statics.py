@@ -268,6 +268,16 @@ def solve_static(sim, continuation_steps: int | None = None, *, check_stability:
         raise ValueError(f"imperfection must be a positive fraction of the load, got {imperfection}")
     core = sim.core
     counters = _Counters()
+    if core.n_terms > 0:
+        # A per-node term (the tracking controller) sets its own loads: raising the environment
+        # loads alone is no physical load path, and the energy check does not know the term.
+        # One solve from the current guess, as before.
+        core.solve_static(int(continuation_steps or 1))
+        rep = core.last_report
+        _, radius, _ = _sections(sim)
+        return StaticResult(None, float("nan"), float("nan"), int(continuation_steps or 1), 0,
+                            rep["iterations"], rep["residual"], 0,
+                            self_intersection(core.p, radius, sim.rod.s), np.array(core.p[-1]))
     if continuation_steps is not None:
         if not isinstance(continuation_steps, (int, np.integer)) or continuation_steps < 1:
             raise ValueError(f"continuation_steps must be None (adaptive) or an integer >= 1, "

@@ -24,6 +24,7 @@ class Simulator {
   double moment_scale() const { return ode_.moment_scale(); }
 
   void add_term(NodeTerm* term) { ode_.terms.push_back(term); }
+  int n_terms() const { return static_cast<int>(ode_.terms.size()); }
   void clear_terms() { ode_.terms.clear(); }
 
   // Advance one step of dt. Throws ConvergenceError (state unchanged) if the solve fails.
