@@ -30,7 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import eig_banded
 
-__all__ = ["StabilityReport", "second_variation", "stability", "self_intersection"]
+__all__ = ["StabilityReport", "elastic_energy_and_gradient", "second_variation", "stability",
+           "self_intersection"]
 
 
 def _hat(a: np.ndarray) -> np.ndarray:
@@ -101,6 +102,40 @@ def _stencil(h: float) -> np.ndarray:
 _STENCIL = _stencil(_H_STEP)
 
 
+def _local(p, R, ds, sec, points: int | None = None):
+    """Per-interval strain deviations at the stencil (N, S, 6) (its first ``points`` points)
+    and the stiffness (N, 6)."""
+    X = _STENCIL[:points]
+    P0 = p[:-1, None, :] + ds * X[None, :, 0:3]
+    P1 = p[1:, None, :] + ds * X[None, :, 6:9]
+    R0 = R[:-1, None] @ _exp(X[None, :, 3:6])
+    R1 = R[1:, None] @ _exp(X[None, :, 9:12])
+    v, u = _strains(P0, P1, R0, R1, ds)
+    eps = np.concatenate([v - sec.v_star[:, None, :], u - sec.u_star[:, None, :]], -1)
+    return eps, np.concatenate([sec.k_se, sec.k_bt], -1)
+
+
+def elastic_energy(p: np.ndarray, R: np.ndarray, ds: float, sec: Sections) -> float:
+    """Discrete elastic energy [J] at nodes p (N+1, 3), R (N+1, 3, 3)."""
+    eps, K = _local(p, R, ds, sec, 1)
+    return float(0.5 * ds * np.sum(K * eps[:, 0] ** 2))
+
+
+def elastic_energy_and_gradient(p: np.ndarray, R: np.ndarray, ds: float,
+                                sec: Sections) -> tuple[float, np.ndarray]:
+    """Discrete elastic energy [J] and its gradient (6N,) in (dp_j [m], theta_j [rad]), j >= 1."""
+    N = p.shape[0] - 1
+    eps, K = _local(p, R, ds, sec, 25)  # the base point and the +-h points
+    e0 = eps[:, 0]
+    J = (eps[:, 1:25:2] - eps[:, 2:25:2]) / (2 * _H_STEP)
+    gl = np.einsum("nai,ni->na", J, ds * K * e0)
+    gl *= np.array([1 / ds] * 3 + [1.0] * 3 + [1 / ds] * 3 + [1.0] * 3)
+    g = np.zeros(6 * (N + 1))
+    for j in range(N):
+        g[6 * j: 6 * j + 12] += gl[j]
+    return float(0.5 * ds * np.sum(K * e0 * e0)), g[6:]
+
+
 def second_variation(p: np.ndarray, R: np.ndarray, ds: float, sec: Sections,
                      n: np.ndarray | None = None, m: np.ndarray | None = None) -> np.ndarray:
     """Hessian of the discrete elastic energy at nodes p (N+1, 3), R (N+1, 3, 3).
@@ -117,14 +152,7 @@ def second_variation(p: np.ndarray, R: np.ndarray, ds: float, sec: Sections,
     """
     N = p.shape[0] - 1
     h = _H_STEP
-    X = _STENCIL  # (S, 12)
-    P0 = p[:-1, None, :] + ds * X[None, :, 0:3]
-    P1 = p[1:, None, :] + ds * X[None, :, 6:9]
-    R0 = R[:-1, None] @ _exp(X[None, :, 3:6])
-    R1 = R[1:, None] @ _exp(X[None, :, 9:12])
-    v, u = _strains(P0, P1, R0, R1, ds)
-    eps = np.concatenate([v - sec.v_star[:, None, :], u - sec.u_star[:, None, :]], -1)  # (N, S, 6)
-    K = np.concatenate([sec.k_se, sec.k_bt], -1)  # (N, 6)
+    eps, K = _local(p, R, ds, sec)  # (N, S, 6), (N, 6)
     e0 = eps[:, 0]
     plus, minus = eps[:, 1:25:2], eps[:, 2:25:2]  # (N, 12, 6)
     J = (plus - minus) / (2 * h)  # d eps / d xi, (N, 12, 6)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from softarm.energy_descent import minimize_energy
 from softarm.rod import Rod
 from softarm.simulator import ConvergenceError, Simulator
 
@@ -226,8 +227,8 @@ def _potential_energy(sim: Simulator) -> float:
 
 def soft_arm_static_cases(N: int = 40) -> list[Row]:
     """The hanging soft arm from the default solve_static(): stable, not self-intersecting,
-    lower in energy than the full-load single step's equilibrium, and at the tip of a finely
-    resolved continuation (N = 160, at most 0.05 rad per step)."""
+    lower in energy than the full-load single step's equilibrium, and at the tip of the energy
+    minimum that damped-Newton descent on the discrete energy reaches from the straight rod."""
     g = (0.0, 0.0, -9.81)
     sim = Simulator(hanging_soft_arm(N), dt=1e-3, gravity=g)
     res = sim.solve_static()
@@ -244,10 +245,10 @@ def soft_arm_static_cases(N: int = 40) -> list[Row]:
                         1.0, 1.0 + (_potential_energy(sim) - e1) / abs(e1), 0.0, below=True))
     except ConvergenceError:
         pass  # the single full-load step found nothing to compare with
-    fine = Simulator(hanging_soft_arm(160), dt=1e-3, gravity=g)
-    fine.solve_static(max_rotation=0.05, check_stability=False)
-    err = float(np.linalg.norm(sim.tip_position - fine.tip_position)) / sim.rod.length
-    rows.append(Row("soft_arm_hanging tip distance to N=160 fine continuation / L + 1", 1.0,
+    # Independent: descent on the discrete energy from the straight rod (energy_descent.py).
+    p_min, _, _ = minimize_energy(sim)
+    err = float(np.linalg.norm(sim.tip_position - p_min[-1])) / sim.rod.length
+    rows.append(Row("soft_arm_hanging tip distance to the energy-descent minimum / L + 1", 1.0,
                     1.0 + err, 5e-3))
     return rows
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from softarm import presets, validation
+from softarm.energy_descent import minimize_energy
 from softarm.rod import Rod
 from softarm.simulator import ConvergenceError, Simulator
 from softarm.statics import SelfIntersectionWarning
@@ -46,6 +47,15 @@ def test_hanging_soft_arm_default_call_is_physical_and_stable():
     tip = sim.tip_position
     # It hangs: below the clamp by more than the rod's length (it stretches), slightly forward.
     assert tip[2] < -sim.rod.length and 0 < tip[0] < 0.2 * sim.rod.length
+
+
+def test_hanging_soft_arm_matches_energy_descent():
+    # A different discretization and solver: descent on the discrete energy from the straight rod.
+    sim = Simulator(validation.hanging_soft_arm(24), dt=1e-3, gravity=(0, 0, -9.81))
+    sim.solve_static()
+    p, _, _ = minimize_energy(sim)
+    # 2.1e-3 L apart at N = 24 (RK4 is 2.3e-3 L off its N = 160 value here); a loop is ~0.7 L away.
+    assert np.linalg.norm(p[-1] - sim.tip_position) < 5e-3 * sim.rod.length
 
 
 def test_single_full_step_loop_is_flagged():
