@@ -225,17 +225,22 @@ NB_MODULE(_core, m) {
         nb::gil_scoped_release nogil;
         s.solve_static(k);
       }, "continuation_steps"_a = 1)
-      .def("solve_static_at", [](Simulator& s, double load_scale, const Eigen::Matrix<double, 6, 1>& guess) {
+      .def("solve_static_at", [](Simulator& s, double load_scale, const Eigen::Matrix<double, 6, 1>& guess,
+                                 double max_turn) {
         Eigen::Matrix<double, 6, 1> x = guess;
         SolveReport r;
+        double turn = 0.0;
         {
           nb::gil_scoped_release nogil;
-          r = s.solve_static_at(load_scale, x);
+          r = s.solve_static_at(load_scale, x, max_turn, &turn);
         }
-        return nb::make_tuple(report_dict(r), x);
-      }, "load_scale"_a, "guess"_a,
+        nb::dict d = report_dict(r);
+        d["turn"] = turn;
+        return nb::make_tuple(d, x);
+      }, "load_scale"_a, "guess"_a, "max_turn"_a = INFINITY,
          "One static solve at load_scale x the loads from the scaled base unknowns; returns "
-         "(report, x). Commits the state only when converged; never raises ConvergenceError.")
+         "(report with 'turn' [rad], x). Commits the state only when converged and no node frame "
+         "turned by more than max_turn; never raises ConvergenceError.")
       .def_prop_ro("solver_name", &Simulator::solver_name)
       .def_prop_ro("n_terms", &Simulator::n_terms, "Number of attached per-node terms (controllers).")
       .def("reset", &Simulator::reset, "t"_a = 0.0)

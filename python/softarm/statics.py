@@ -93,12 +93,6 @@ class _Counters:
     residual: float = 0.0
 
 
-def _turn(Ra: np.ndarray, Rb: np.ndarray) -> float:
-    """Largest rotation angle [rad] between corresponding node frames."""
-    c = 0.5 * (np.einsum("nij,nij->n", Ra, Rb) - 1.0)
-    return float(np.max(np.arccos(np.clip(c, -1.0, 1.0))))
-
-
 def _failure(msg: str, counters: _Counters, solver: str, advice: str) -> ConvergenceError:
     err = ConvergenceError(f"{msg}. {advice}")
     err.residual = counters.residual
@@ -118,7 +112,6 @@ def _continue(core, apply, x: np.ndarray, *, max_rotation: float, min_step: floa
     the unknowns at t = 1; the core's state is then that equilibrium.
     """
     hist = [(0.0, np.array(x, float))]
-    R_prev = core.R
     t, h = 0.0, 1.0
     while t < 1.0:
         h = min(h, 1.0 - t)
@@ -128,19 +121,16 @@ def _continue(core, apply, x: np.ndarray, *, max_rotation: float, min_step: floa
             guess = x2 + (x2 - x1) * (h / (t2 - t1))
         else:
             guess = x2
-        rep, xn = core.solve_static_at(apply(t + h), guess)
+        # The core commits the solution only if it converged within max_rotation of the last
+        # accepted shape, so a rejected solve leaves that shape (and the predictions) alone.
+        rep, xn = core.solve_static_at(apply(t + h), guess, max_rotation)
         counters.iterations += rep["iterations"]
         counters.residual = rep["residual"]
-        turn = np.inf
-        ok = bool(rep["converged"])
-        if ok:
-            R_new = core.R
-            turn = _turn(R_prev, R_new)
-            ok = turn <= max_rotation
+        turn = rep["turn"]
+        ok = bool(rep["converged"]) and turn <= max_rotation
         if ok:
             t += h
             hist.append((t, np.asarray(xn, float)))
-            R_prev = R_new
             counters.accepted += 1
             # Grow only after an easy step: a long step from a poor prediction lets Newton's
             # method wander to another equilibrium, which costs a rejected solve.
@@ -152,8 +142,7 @@ def _continue(core, apply, x: np.ndarray, *, max_rotation: float, min_step: floa
         counters.rejected += 1
         h *= 0.5 if not np.isfinite(turn) else float(np.clip(0.8 * max_rotation / turn, 0.2, 0.7))
         if h < min_step:
-            # Back to the last accepted equilibrium, so the state stays physical.
-            core.solve_static_at(apply(t), hist[-1][1])
+            apply(t)  # the loads of the last accepted equilibrium, which is still the state
             advice = (f"the steps fell below {min_step:g} of the load; the equilibrium path may "
                       "turn back there (a limit point, snap-through), which load control cannot "
                       "pass; a different load path (apply the loads in another order) may help")
@@ -195,31 +184,33 @@ def _sections(sim) -> tuple[Sections, np.ndarray, float]:
 
 # Largest k ds of the solved shape, k = sqrt(|n| / (E I)) the rate of the tension (or
 # compression) boundary layer of the linearized arc-length ODE. RK4 is stable on it up to
-# k ds = 2.8; measured on the hanging soft arm (gravity number 314), the tip error is 29 % at
-# k ds = 2.2, 4 % at 1.5, 1.2 % at 1.1 and 0.5 % at 0.9 (docs/cosserat.md, "Resolution").
+# k ds = 2.8; measured on the hanging soft arm (gravity number 314, against N = 160), the tip
+# error is 93 % at k ds = 2.95, 16 % at 2.2, 5.3 % at 1.8, 2.3 % at 1.5, 0.42 % at 1.1 and
+# 0.13 % at 0.89 (docs/cosserat.md, "Resolution").
 RESOLUTION_ERROR = 2.0
-RESOLUTION_WARN = 1.0
+RESOLUTION_WARN = 1.2
+RESOLUTION_TARGET = 1.1  # k ds of the N the messages ask for
 
 
 class ResolutionWarning(UserWarning):
-    """The intervals are coarse for the solved shape's tension (error about 1 % or more)."""
+    """The intervals are coarse for the solved shape's tension (tip error about 1 % or more)."""
 
 
 def resolution(sim) -> tuple[float, int]:
-    """(max k ds, N for k ds = 0.9) of the current state, k = sqrt(|n| / (E I)) per node."""
+    """(max k ds, N for k ds = RESOLUTION_TARGET) of the current state, k = sqrt(|n| / (E I))."""
     model, N = sim.model, sim.rod.N
     ei = np.array([min(model.section(2 * j)["k_bt"][:2]) for j in range(N + 1)])
     ei = ei * getattr(sim, "_dim_scale", np.ones(N + 1)) ** 4
     k = np.sqrt(np.linalg.norm(sim.core.n, axis=1) / ei)
     kds = float(np.max(k)) * sim.rod.length / N
-    return kds, int(np.ceil(kds * N / 0.9))
+    return kds, int(np.ceil(kds * N / RESOLUTION_TARGET))
 
 
 def _check_resolution(sim) -> None:
     kds, need = resolution(sim)
     msg = (f"N = {sim.rod.N} intervals are too coarse for this load: the tension boundary layer "
            f"sqrt(|n|/(E I)) ds reaches {kds:.3g} per interval; N must be >= {need} "
-           f"(k ds <= 0.9, about 0.5 % tip error)")
+           f"(k ds <= {RESOLUTION_TARGET:g}, about 0.4 % tip error)")
     if kds > RESOLUTION_ERROR:
         raise ValueError(msg + f"; above k ds = {RESOLUTION_ERROR:g} RK4 results are off by 10 % or more")
     if kds > RESOLUTION_WARN:

@@ -70,7 +70,10 @@ class AutoSolver : public BoundarySolver {
     first = single_.solve(ode, x, fresh);
     if (first.converged) return first;
     x = x0;
-    if (c0 > 0) multiple_first_ = kMultipleFirst;  // static solves fail from the load size, not c0
+    // Static solves too: the load continuation (statics.py) makes many solves at nearby loads,
+    // and where single shooting fails on a soft arm its Newton iteration also wanders to
+    // distant equilibria from good guesses (measured on the E = 5 kPa hanging arm).
+    multiple_first_ = kMultipleFirst;
     return add(multiple_.solve(ode, x, fresh), first);
   }
 

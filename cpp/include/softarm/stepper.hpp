@@ -1,5 +1,6 @@
 // Time stepper: BDF-alpha in time (3.3), boundary-value solve in arc length per step (Alg. 4).
 #pragma once
+#include <cmath>
 #include <memory>
 #include <string>
 
@@ -33,9 +34,12 @@ class Simulator {
   // increments; the rod is then at rest (the next step starts the time history afresh).
   const SolveReport& solve_static(int continuation_steps = 1);
   // One static solve at `load_scale` x the current loads from the scaled base unknowns x
-  // (in: guess, out: solution); commits the state (at rest) only when it converges. Does not
-  // throw on non-convergence: the load continuation of softarm/statics.py drives it.
-  const SolveReport& solve_static_at(double load_scale, Eigen::Matrix<double, 6, 1>& x);
+  // (in: guess, out: solution); commits the state (at rest) only when it converges and no node
+  // frame turns by more than max_turn [rad] against the committed one (the turn is returned in
+  // *turn, inf if not converged). Does not throw on non-convergence: the load continuation of
+  // softarm/statics.py drives it.
+  const SolveReport& solve_static_at(double load_scale, Eigen::Matrix<double, 6, 1>& x,
+                                     double max_turn = INFINITY, double* turn = nullptr);
   // Name of the boundary solver, for error messages ("auto", "shooting", ...).
   void set_solver_name(const std::string& name) { solver_name_ = name; }
   const std::string& solver_name() const { return solver_name_; }
