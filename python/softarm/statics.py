@@ -44,8 +44,9 @@ class StaticResult:
     Attributes
     ----------
     stable : bool or None
-        Local energy minimum (None when not checked: not asked for, or a tip or distributed
-        moment is applied, a dead moment being non-conservative in three dimensions).
+        Local energy minimum (None when not checked: not asked for; a tip or distributed
+        moment is applied, a dead moment being non-conservative in three dimensions; or an
+        actuator or per-node term acts, whose work the energy does not contain).
     eigenvalue : float
         Smallest eigenvalue of the second variation against the mass metric, about omega^2 of
         the slowest mode [1/s^2] (negative: unstable); NaN when not checked.
@@ -149,6 +150,23 @@ def _continue(core, apply, x: np.ndarray, *, max_rotation: float, min_step: floa
             raise _failure(f"static {what} stalled at load fraction {t:.4g}",
                            counters, core.solver_name, advice)
     return hist[-1][1]
+
+
+def _actuated(core) -> bool:
+    """Whether an actuator of the core (``add_actuator`` / ``actuator_resultant``, w2/actuators)
+    carries a load: its work is not in the energy of the check, which is then skipped."""
+    resultant = getattr(core, "actuator_resultant", None)
+    if resultant is None:
+        return False
+    i = 0
+    while True:
+        try:
+            f, m = resultant(i)
+        except IndexError:
+            return False
+        if np.any(np.asarray(f) != 0) or np.any(np.asarray(m) != 0):
+            return True
+        i += 1
 
 
 def _sections(sim) -> tuple[Sections, np.ndarray, float]:
@@ -293,7 +311,7 @@ def solve_static(sim, continuation_steps: int | None = None, *, check_stability:
     # rotation path), so the energy test does not apply: stable stays None.
     f_user, l_user = sim._distributed_loads()
     dead_moment = bool(np.any(sim.tip_moment != 0) or np.any(l_user != 0))
-    if check_stability and not dead_moment:
+    if check_stability and not dead_moment and not _actuated(core):
         srep, _ = check(sim)
         for attempt in range(3):
             if srep.stable or not follow_unstable:

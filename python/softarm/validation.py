@@ -137,8 +137,9 @@ PYELASTICA_TIMOSHENKO_TIP_M = -0.06777
 
 def timoshenko_cantilever_cases(N: int = 100) -> list[Row]:
     """PyElastica's Timoshenko cantilever: tip deflection against Timoshenko beam theory,
-    delta = P L^3 / (3 E I) + P L / (kappa G A), kappa from Timoshenko's formula at nu = 0.5
-    (the rod's default; G is given, so nu only enters kappa), and against PyElastica's value."""
+    delta = P L^3 / (3 E I) + P L / (kappa G A), kappa from Timoshenko's formula at nu = 0.5,
+    and against PyElastica's value. E / (2 G) - 1 = 49 lies outside the isotropic range (the
+    example's G is chosen to make shear visible); the rod's default clamps nu to 0.5."""
     L, r, E, G, P, nu = 3.0, 0.25, 1e6, 1e4, 15.0, 0.5
     rod = Rod(length=L, N=N, radius=r, E=E, G=G, poisson=nu, density=5000.0)
     A, I = np.pi * r**2, np.pi * r**4 / 4

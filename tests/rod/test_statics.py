@@ -150,3 +150,15 @@ def test_static_solve_beyond_the_turn_bound_is_not_committed():
     rep, _ = sim.core.solve_static_at(1e-4, np.zeros(6), 0.05)
     assert rep["converged"] and rep["turn"] < 0.05
     assert not np.array_equal(sim.p, p0)  # a small step within the bound is committed
+
+
+def test_stalled_continuation_error_carries_its_numbers():
+    from softarm.statics import solve_static
+
+    sim = Simulator(validation.hanging_soft_arm(20), dt=1e-3, gravity=(0, 0, -9.81))
+    with pytest.raises(ConvergenceError) as info:
+        solve_static(sim, min_step=0.4)  # the full and the half load both turn it too far
+    e = info.value
+    assert e.iterations > 0 and e.solver == "auto" and e.t == 0.0 and e.residual >= 0
+    assert "load fraction" in str(e) and "limit point" in e.advice
+    assert np.allclose(sim.p[:, 0], sim.rod.s)  # left at the last accepted (unloaded) shape
