@@ -144,7 +144,8 @@ def second_variation(p: np.ndarray, R: np.ndarray, ds: float, sec: Sections,
     of the geometric stiffness are theirs (interval means in the interval's middle frame), not
     K times the discrete strains: on a curved shape the chord strain of an interval differs
     from the rod's by O((|u| ds)^2), which times a stiff rod's E A is a large spurious axial
-    force (measured: 12.6 N against a 0.025 N load at N = 8), and that force's geometric
+    force (measured at alpha = P L^2 / (E I) = 5 on the slender rod: 4.0 N at N = 8 and 0.18 N
+    at N = 40, against a 0.025 N load), and that force's geometric
     softening made stable shapes look unstable.
 
     Returns the dense (6N, 6N) matrix in the unknowns (dp_1, theta_1, ..., dp_N, theta_N),
