@@ -232,23 +232,39 @@ def stability(p: np.ndarray, R: np.ndarray, ds: float, sec: Sections, reference:
     return StabilityReport(float(lam[0]), float(reference), mode)
 
 
-def self_intersection(p: np.ndarray, radius: np.ndarray, s: np.ndarray) -> float:
-    """Smallest clearance d / (r_i + r_j) between points of the centreline that are farther
-    apart along the rod than pi (r_i + r_j); below 1 the surfaces overlap.
+def _segment_distance(P0, P1, Q0, Q1):
+    """Closest points of segments P0-P1 and Q0-Q1 (arrays (..., 3)): (distance, t, u) with the
+    points P0 + t (P1 - P0), Q0 + u (Q1 - Q0), t, u in [0, 1] (Ericson, Real-Time Collision
+    Detection, 5.1.9)."""
+    d1, d2, r = P1 - P0, Q1 - Q0, P0 - Q0
+    a = np.einsum("...i,...i", d1, d1)
+    e = np.einsum("...i,...i", d2, d2)
+    f = np.einsum("...i,...i", d2, r)
+    c = np.einsum("...i,...i", d1, r)
+    b = np.einsum("...i,...i", d1, d2)
+    den = a * e - b * b
+    t = np.where(den > 1e-14 * a * e, np.clip((b * f - c * e) / np.where(den > 0, den, 1), 0, 1), 0.0)
+    u = (b * t + f) / e
+    t = np.where(u < 0, np.clip(-c / a, 0, 1), np.where(u > 1, np.clip((b - c) / a, 0, 1), t))
+    u = np.clip(u, 0, 1)
+    diff = P0 + t[..., None] * d1 - Q0 - u[..., None] * d2
+    return np.linalg.norm(diff, axis=-1), t, u
 
-    The centreline is sampled finer than the radius between nodes (linear interpolation).
-    Returns inf when no pair qualifies.
+
+def self_intersection(p: np.ndarray, radius: np.ndarray, s: np.ndarray) -> float:
+    """Smallest clearance d / (r_a + r_b) between points a, b of the centreline that are farther
+    apart along the rod than pi (r_a + r_b); below 1 the surfaces overlap.
+
+    Exact closest points of every pair of intervals (straight between nodes), radius and arc
+    length interpolated there. Returns inf when no pair qualifies.
     """
-    sub = int(np.clip(np.ceil((s[1] - s[0]) / np.min(radius)), 1, 20))
-    t = np.linspace(0, 1, sub, endpoint=False)
-    P = np.vstack([(p[:-1, None] * (1 - t)[None, :, None] + p[1:, None] * t[None, :, None]).reshape(-1, 3), p[-1:]])
-    r = np.concatenate([(radius[:-1, None] * (1 - t) + radius[1:, None] * t).ravel(), radius[-1:]])
-    ss = np.concatenate([(s[:-1, None] * (1 - t) + s[1:, None] * t).ravel(), s[-1:]])
-    best = np.inf
-    for i in range(0, len(P), 256):  # blocks keep the pair arrays small
-        d = np.linalg.norm(P[i:i + 256, None] - P[None], axis=-1)
-        rr = r[i:i + 256, None] + r[None]
-        far = np.abs(ss[i:i + 256, None] - ss[None]) > np.pi * rr
-        if np.any(far):
-            best = min(best, float(np.min((d / rr)[far])))
-    return best
+    N = p.shape[0] - 1
+    i, j = np.triu_indices(N, k=2)  # neighbouring intervals share a node
+    dist, t, u = _segment_distance(p[i], p[i + 1], p[j], p[j + 1])
+    ra = radius[i] + t * (radius[i + 1] - radius[i])
+    rb = radius[j] + u * (radius[j + 1] - radius[j])
+    sa = s[i] + t * (s[i + 1] - s[i])
+    sb = s[j] + u * (s[j + 1] - s[j])
+    rr = ra + rb
+    far = np.abs(sb - sa) > np.pi * rr
+    return float(np.min(dist[far] / rr[far])) if np.any(far) else np.inf

@@ -319,7 +319,18 @@ def solve_static(sim, continuation_steps: int | None = None, *, check_stability:
             # A small imperfection leaves a sharp turn in the load path near the bifurcation,
             # where a step can land on the unstable near-straight branch of the imperfect rod
             # (measured: 2 % and 10 % did at 1.5 x the Euler load, 20 % did not): grow it.
-            _follow_mode(sim, srep, imperfection * 2.5**attempt, counters, max_rotation, min_step)
+            try:
+                _follow_mode(sim, srep, imperfection * 2.5**attempt, counters, max_rotation,
+                             min_step)
+            except ConvergenceError as exc:
+                # Back to the unstable equilibrium: returned with stable = False and a warning.
+                warnings.warn(f"following the unstable mode failed ({exc}); returning the "
+                              f"unstable equilibrium", UnstableEquilibriumWarning, stacklevel=3)
+                core.reset(core.time)
+                _continue(core, lambda t: t, np.zeros(6), max_rotation=max_rotation,
+                          min_step=min_step, counters=counters, what="load continuation")
+                srep, _ = check(sim)
+                break
             followed += 1
             srep, _ = check(sim)
         eig, ref, stable = srep.eigenvalue, srep.reference, srep.stable
@@ -353,9 +364,11 @@ def _follow_mode(sim, srep: StabilityReport, size: float, counters: _Counters,
     total = (np.linalg.norm(sim.tip_force) + sim.tip_mass * np.linalg.norm(sim.gravity)
              + np.linalg.norm(np.sum(f_user * w[:, None], 0))
              + rod.density * np.sum(sec.mass / rod.density) * np.linalg.norm(sim.gravity))
-    mode_total = np.sum(np.linalg.norm(f_mode, axis=1) * w)
-    if mode_total == 0:  # a pure rotation mode: size it by the moments instead
-        mode_total = np.sum(np.linalg.norm(l_mode, axis=1) * w) / rod.length
+    # Size: the force plus the moment / L of the imperfection, integrated along the rod, is
+    # `size` x the applied load. (Sized by the forces alone, a mode that is mostly rotation,
+    # like the lateral-torsional one of a strip, got moments that twisted it by radians.)
+    mode_total = np.sum((np.linalg.norm(f_mode, axis=1)
+                         + np.linalg.norm(l_mode, axis=1) / rod.length) * w)
     c = size * total / mode_total if mode_total > 0 else 0.0
     f_imp, l_imp = c * f_mode, c * l_mode
     try:
