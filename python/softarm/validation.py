@@ -206,6 +206,37 @@ def buckling_cases(N: int = 40, factors=(1.5, 3.0)) -> list[Row]:
     return rows
 
 
+def lateral_torsional_buckling_case(N: int = 40) -> list[Row]:
+    """A horizontal strip (0.3 m x 20 mm x 2 mm, E 1 MPa, nu 0.5) under its weight, loaded in
+    its stiff plane: the gravity at which the stability check's eigenvalue crosses zero against
+    the classical cantilever value (q L^3)_cr = 12.85 sqrt(E I_weak G J) (uniform load at the
+    centroid, Timoshenko and Gere), raised by 1 / sqrt((1 - I_weak / I_strong)
+    (1 - G J / (E I_strong))) for the in-plane deflection before buckling (Trahair)."""
+    from scipy.optimize import brentq
+
+    from softarm.presets import horizontal_base
+
+    L, b, h, E, rho, nu = 0.3, 0.02, 0.002, 1e6, 1000.0, 0.5
+    rod = Rod(length=L, N=N, width=b, height=h, E=E, density=rho, poisson=nu,
+              base_rotation=horizontal_base())
+    G = E / (2 * (1 + nu))
+    I_weak, I_strong = b * h**3 / 12, h * b**3 / 12
+    J = b * h**3 * (1 / 3 - 0.21 * (h / b) * (1 - (h / b) ** 4 / 12))  # Saint-Venant, thin rectangle
+    q_cr = 12.85 * np.sqrt(E * I_weak * G * J) / L**3
+    q_cr /= np.sqrt((1 - I_weak / I_strong) * (1 - G * J / (E * I_strong)))
+    g_cr = q_cr / (rho * b * h)
+    sim = Simulator(rod, dt=1e-3)
+
+    def eig(g):
+        sim.gravity = (0.0, 0.0, -g)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return sim.solve_static(follow_unstable=False).eigenvalue
+
+    g = brentq(eig, 0.7 * g_cr, 1.3 * g_cr, xtol=1e-6 * g_cr)
+    return [Row("lateral_torsional_buckling gravity / classical value", 1.0, g / g_cr, 1e-2)]
+
+
 def hanging_soft_arm(N: int = 40, E: float = 1e4) -> Rod:
     """The soft arm of issue 10: L 0.2 m, r 1 cm, E 10 kPa, rho 1000 kg/m^3, clamped
     horizontally under gravity (gravity number rho g A L^3 / (E I) = 314)."""
@@ -416,7 +447,8 @@ def convergence_cases() -> list[Row]:
 def all_cases(quick: bool = False) -> list[dict]:
     """Run every case; ``quick`` skips the frequency run (the slowest)."""
     rows = (elastica_cases() + tip_moment_case() + torsion_tension_cases() + shear_deflection_case()
-            + timoshenko_cantilever_cases() + buckling_cases() + soft_arm_static_cases()
+            + timoshenko_cantilever_cases() + buckling_cases() + lateral_torsional_buckling_case()
+            + soft_arm_static_cases()
             + energy_cases() + convergence_cases())
     if not quick:
         rows += cantilever_frequency_cases()

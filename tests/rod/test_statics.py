@@ -162,3 +162,9 @@ def test_stalled_continuation_error_carries_its_numbers():
     assert e.iterations > 0 and e.solver == "auto" and e.t == 0.0 and e.residual >= 0
     assert "load fraction" in str(e) and "limit point" in e.advice
     assert np.allclose(sim.p[:, 0], sim.rod.s)  # left at the last accepted (unloaded) shape
+
+
+def test_lateral_torsional_buckling_of_a_strip_under_its_weight():
+    # Bending-torsion coupling of the second variation against the classical 12.85 sqrt(EI GJ).
+    (row,) = validation.lateral_torsional_buckling_case(N=20)
+    assert row.record()["pass"], row.record()
