@@ -98,6 +98,9 @@ class Rod:
     base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     base_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
 
+    def __post_init__(self):
+        _check_N(self.N)  # at construction: N = 0 must not survive until a model is built
+
     @classmethod
     def tapered(cls, length: float, N: int, r_proximal: float, r_distal: float, **kw) -> Rod:
         """Circular rod whose radius falls linearly from ``r_proximal`` (base) to ``r_distal`` [m]."""

@@ -109,11 +109,16 @@ def test_too_few_intervals_are_rejected(N):
         Rod(length=1.0, N=N, radius=0.01, E=1e6, density=1000).model()
 
 
-def test_presets_reject_N_zero():
-    with pytest.raises(ValueError, match="N"):
-        presets.hydrogel_arm(N=0)
-    with pytest.raises(ValueError, match="N"):
-        presets.silicone_table_3_1_literal(N=0)
+@pytest.mark.parametrize("make", [presets.hydrogel_arm, presets.silicone_table_3_1_literal,
+                                  presets.silicone_segment, presets.steel_cantilever])
+def test_presets_reject_N_zero(make):
+    with pytest.raises(ValueError, match="N .*>= 4"):
+        make(N=0)
+
+
+def test_rod_rejects_N_zero_at_construction():
+    with pytest.raises(ValueError, match="N .*>= 4, got 0"):
+        Rod(length=1.0, N=0, radius=0.01, E=1e6, density=1000)
 
 
 def test_coarse_rod_for_its_load_is_an_error_naming_N():
