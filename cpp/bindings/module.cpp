@@ -206,7 +206,7 @@ NB_MODULE(_core, m) {
         else if (solver == "auto") bs = std::make_unique<AutoSolver>(o, mo);
         else throw InvalidArgument("solver must be 'auto', 'shooting' or 'multiple_shooting', got '" + solver + "'");
         new (self) Simulator(model, dt, alpha, std::move(bs));
-        self->set_solver_name(solver);
+        self->set_solver_name(solver, segments);
       }, "model"_a, "dt"_a, "alpha"_a, "solver"_a = "auto", "tol"_a = ShootingOptions{}.tol,
          "max_iterations"_a = ShootingOptions{}.max_iterations, "jacobian"_a = "fresh",
          "refresh_after"_a = ShootingOptions{}.refresh_after,

@@ -35,18 +35,31 @@ std::string convergence_advice(const FailureCase& fc) {
   a << "Shooting amplifies errors of the base unknowns about like exp(k L); at dt = " << fc.dt
     << " s (c0 = " << fc.ws.c0 << " 1/s) k L is about " << kb << " for bending and " << ks
     << " for shear";
-  if (kl > 8.0) {
-    const int m = std::min(fc.model.N(), static_cast<int>(std::ceil(kl / 3.0)));
+  // Segments of the failed solve: single shooting has one; multiple shooting's automatic
+  // choice is about 5 intervals each, 2..8 (multiple_shooting.cpp).
+  const int N = fc.model.N();
+  const int m_now = fc.solver == "shooting" ? 1
+                    : fc.segments > 0        ? fc.segments
+                                             : std::clamp(N / 5, 2, 8);
+  const int m_need = std::min(N, static_cast<int>(std::ceil(kl / 3.0)));
+  if (kl / m_now > 3.0 && m_now < m_need) {
     if (fc.solver == "shooting")
-      a << "; solver='auto' or 'multiple_shooting' cuts the rod into M segments (about exp(k L / M) each)";
+      a << "; solver='auto' or 'multiple_shooting' with segments=" << m_need
+        << " cuts the rod so each segment sees about exp(k L / M) = exp(3)";
     else
-      a << "; more segments shorten each shooting interval (segments=" << m
-        << " gives about exp(k L / M) = exp(3) per segment)";
+      a << "; this solve had " << m_now << " segments (exp(k L / M) = exp(" << kl / m_now
+        << ") each): segments=" << m_need << " gives about exp(3)";
     a << ". A smaller dt raises k L (like dt^-1/2 for bending, dt^-1 for shear); material "
          "damping (tau) lowers it";
   } else {
-    a << ", a moderate amplification: the step itself is hard. A load that changes abruptly can "
-         "be ramped over several steps, and a smaller dt shortens the step";
+    a << "; with " << m_now << " segment(s) each sees about exp(" << kl / m_now << ")";
+    if (m_now >= N)
+      a << " and more segments than intervals are not possible";
+    else
+      a << ", a moderate amplification";
+    a << ": the Newton iteration did not converge from the step's prediction. Abrupt load "
+         "changes can be ramped over several steps, material damping (tau) smooths the step, and "
+         "a smaller dt shortens it (though it raises k L)";
   }
   return a.str();
 }

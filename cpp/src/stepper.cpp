@@ -109,7 +109,7 @@ void Simulator::update_history(bool dynamic) {
 }
 
 void Simulator::throw_failure(const char* what) const {
-  FailureCase fc{what, solver_name_, report_, model_, ws_, dt_, alpha_};
+  FailureCase fc{what, solver_name_, segments_, report_, model_, ws_, dt_, alpha_};
   std::ostringstream m;
   m << what << " did not converge at t = " << ws_.t << " s: scaled tip residual " << report_.residual
     << " after " << report_.iterations << " iterations (solver " << solver_name_ << ", flag "

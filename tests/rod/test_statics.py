@@ -173,3 +173,14 @@ def test_lateral_torsional_buckling_of_a_strip_under_its_weight():
     # Bending-torsion coupling of the second variation against the classical 12.85 sqrt(EI GJ).
     (row,) = validation.lateral_torsional_buckling_case(N=20)
     assert row.record()["pass"], row.record()
+
+
+def test_advice_names_the_segments_that_condition_the_step():
+    sim = Simulator(validation.hanging_soft_arm(40), dt=1e-3, gravity=(0, 0, -9.81),
+                    solver="multiple_shooting", segments=8)
+    with pytest.raises(ConvergenceError) as info:
+        sim.step()
+    e = info.value
+    # k L about 112 for shear at c0 = 1/dt: 8 segments see exp(14) each; 38 would see exp(3).
+    assert e.solver == "multiple_shooting" and "had 8 segments" in e.advice
+    assert "segments=38" in e.advice

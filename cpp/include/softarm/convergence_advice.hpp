@@ -12,6 +12,7 @@ namespace softarm {
 struct FailureCase {
   const char* what;           // "time step" or "static solve"
   const std::string& solver;  // boundary solver name
+  int segments;               // multiple-shooting segments option (0: automatic)
   const SolveReport& report;
   const RodModel& model;
   const Workspace& ws;

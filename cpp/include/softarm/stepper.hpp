@@ -40,8 +40,13 @@ class Simulator {
   // softarm/statics.py drives it.
   const SolveReport& solve_static_at(double load_scale, Eigen::Matrix<double, 6, 1>& x,
                                      double max_turn = INFINITY, double* turn = nullptr);
-  // Name of the boundary solver, for error messages ("auto", "shooting", ...).
-  void set_solver_name(const std::string& name) { solver_name_ = name; }
+  // Name of the boundary solver and its multiple-shooting segments option (0: automatic), for
+  // error messages ("auto", "shooting", ...).
+  void set_solver_name(const std::string& name, int segments = 0) {
+    solver_name_ = name;
+    segments_ = segments;
+  }
+  int segments_option() const { return segments_; }
   const std::string& solver_name() const { return solver_name_; }
   // Section size per node relative to the reference (area scales with its square).
   void set_dim_scale(const std::vector<double>& scale);
@@ -69,6 +74,7 @@ class Simulator {
   double dt_, alpha_;
   SolveReport report_;
   std::string solver_name_ = "shooting";
+  int segments_ = 0;
 };
 
 }  // namespace softarm
