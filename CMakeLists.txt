@@ -10,6 +10,16 @@ endif()
 option(SOFTARM_BUILD_TESTS "Build the C++ unit tests (GoogleTest, ctest)" ON)
 option(SOFTARM_BUILD_PYTHON "Build the nanobind extension module" ON)
 
+# ./dev sanitize: the core, its tests and the module under AddressSanitizer and
+# UndefinedBehaviorSanitizer; any finding aborts the run (no recovery), so ctest fails on it.
+option(SOFTARM_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+if(SOFTARM_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+# Warnings are part of the build's contract: the core, bindings and tests compile clean.
+set(SOFTARM_WARNINGS -Wall -Wextra)
+
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 # Debian's libsundials-dev ships CMake config files for SUNDIALS.
 find_package(SUNDIALS REQUIRED)
@@ -30,9 +40,10 @@ target_link_libraries(softarm_core PUBLIC Eigen3::Eigen
   SUNDIALS::kinsol_shared SUNDIALS::nvecserial_shared SUNDIALS::sunlinsoldense_shared
   SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsolband_shared SUNDIALS::sunmatrixband_shared)
 set_target_properties(softarm_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_compile_options(softarm_core PRIVATE -O3 -Wall -Wextra)
+target_compile_options(softarm_core PRIVATE -O3 ${SOFTARM_WARNINGS})
 # AVX2 + FMA where the building CPU has them. Measured on this project's machines:
 # -march=native (AVX-512) made the arc-length integration 40 % slower than AVX2 on 3-vectors.
+set(SOFTARM_CPU_FLAGS "")
 option(SOFTARM_AVX2 "Compile the core with -mavx2 -mfma when the building CPU supports them" ON)
 if(SOFTARM_AVX2 AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND EXISTS /proc/cpuinfo)
   file(READ /proc/cpuinfo _cpuinfo)
@@ -40,6 +51,7 @@ if(SOFTARM_AVX2 AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND EXISTS /pr
     # PUBLIC: Eigen aligns fixed-size types (e.g. the 24-double State) to 32 bytes with AVX and
     # to 16 without, so the tests and the bindings must see the core's headers with the same flags.
     target_compile_options(softarm_core PUBLIC -mavx2 -mfma)
+    set(SOFTARM_CPU_FLAGS "avx2" "fma")
   endif()
   # Optionally the side-by-side integrations of the shooting Jacobian (arclength_lanes.cpp) alone
   # use AVX-512: 8 guesses per pass instead of 4. In isolation a pass of 8 costs 1.3x a pass of 4,
@@ -52,6 +64,7 @@ if(SOFTARM_AVX2 AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND EXISTS /pr
     set_source_files_properties(cpp/src/arclength_lanes.cpp PROPERTIES
       COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512vl;-Wno-psabi")
     target_compile_definitions(softarm_core PUBLIC SOFTARM_LANES=8)
+    list(APPEND SOFTARM_CPU_FLAGS "avx512f" "avx512dq" "avx512vl")
   endif()
 endif()
 
@@ -62,7 +75,23 @@ if(SOFTARM_BUILD_PYTHON)
   find_package(nanobind CONFIG REQUIRED)
   nanobind_add_module(_core NB_STATIC cpp/bindings/module.cpp cpp/bindings/controller.cpp)
   target_link_libraries(_core PRIVATE softarm_core)
+  target_compile_options(_core PRIVATE ${SOFTARM_WARNINGS})
   install(TARGETS _core LIBRARY DESTINATION softarm)
+  # The CPU features the module was compiled for, checked before it is imported (softarm/_native.py):
+  # a clear ImportError on an older CPU instead of an illegal-instruction crash.
+  list(JOIN SOFTARM_CPU_FLAGS "\", \"" _flags)
+  if(_flags)
+    set(_flags "\"${_flags}\",")
+  endif()
+  file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/_build_info.py"
+       "# Written by CMakeLists.txt at build time.\nREQUIRED_CPU_FLAGS = (${_flags})\n")
+  install(FILES "${CMAKE_CURRENT_BINARY_DIR}/_build_info.py" DESTINATION softarm)
+  # Type stubs of the compiled module (needs the module to import, so not under sanitizers).
+  if(NOT SOFTARM_SANITIZE AND COMMAND nanobind_add_stub)
+    nanobind_add_stub(_core_stub MODULE _core OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/_core.pyi"
+                      PYTHON_PATH "${CMAKE_CURRENT_BINARY_DIR}" DEPENDS _core)
+    install(FILES "${CMAKE_CURRENT_BINARY_DIR}/_core.pyi" DESTINATION softarm)
+  endif()
 endif()
 
 if(SOFTARM_BUILD_TESTS)
@@ -70,6 +99,7 @@ if(SOFTARM_BUILD_TESTS)
   find_package(GTest REQUIRED)
   add_executable(softarm_core_tests cpp/tests/test_core.cpp cpp/tests/test_controller.cpp cpp/tests/test_multiple_shooting.cpp)
   target_link_libraries(softarm_core_tests PRIVATE softarm_core GTest::gtest GTest::gtest_main)
+  target_compile_options(softarm_core_tests PRIVATE ${SOFTARM_WARNINGS})
   include(GoogleTest)
   gtest_discover_tests(softarm_core_tests)
 endif()

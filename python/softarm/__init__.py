@@ -1,7 +1,43 @@
 """softarm: Cosserat-rod dynamics, certified controllers and lab hardware for soft arms.
 
-The compiled core (``softarm._core``) is imported lazily by the modules that need it, so the
-pure-Python parts (beam synthesis, identification, hardware drivers) work on their own.
+The main names are here (``softarm.Rod``, ``softarm.Simulator``, ``softarm.presets``, ...), each
+imported on first use, so ``import softarm`` stays light and a missing optional dependency of one
+part (the synthesis or hardware extras) never breaks another.
 """
 
-__version__ = "0.1.0"
+from __future__ import annotations
+
+import importlib
+
+__version__ = "0.2.0"
+
+# public name -> (module, attribute or None for the module itself)
+_LAZY = {
+    "Rod": ("softarm.rod", "Rod"),
+    "Simulator": ("softarm.simulator", "Simulator"),
+    "Trajectory": ("softarm.simulator", "Trajectory"),
+    "ConvergenceError": ("softarm._native", "ConvergenceError"),
+    "presets": ("softarm.presets", None),
+    "validation": ("softarm.validation", None),
+    "metrics": ("softarm.metrics", None),
+    "plotting": ("softarm.plotting", None),
+    "TrackingController": ("softarm.control.controller", "TrackingController"),
+}
+
+__all__ = ["__version__", *_LAZY]
+
+
+def __getattr__(name: str):
+    try:
+        module, attr = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'softarm' has no attribute {name!r}") from None
+    value = importlib.import_module(module)
+    if attr is not None:
+        value = getattr(value, attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

@@ -41,7 +41,8 @@ def _usage() -> str:
     for name, (_, text) in REPRODUCE.items():
         lines.append(f"      {name:<18s}{text}")
     lines.append("")
-    lines.append("Run 'softarm <command> --help' for the options of a command.")
+    lines.append("Run 'softarm <command> --help' for the options of a command; "
+                 "'softarm --version' prints the version.")
     return "\n".join(lines)
 
 
@@ -55,6 +56,11 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help", "help"):
         print(_usage())
+        return 0
+    if argv[0] in ("-V", "--version"):
+        from softarm import __version__
+
+        print(f"softarm {__version__}")
         return 0
     cmd, rest = argv[0], argv[1:]
     if cmd == "reproduce":

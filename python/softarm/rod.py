@@ -6,7 +6,7 @@ builds the C++ ``RodModel``. Node arrays have N + 1 rows (node j at s = j L / N)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -38,9 +38,26 @@ def _rows3(name: str, value, n_nodes: int) -> np.ndarray | None:
     return np.ascontiguousarray(a)
 
 
-@dataclass(frozen=True)
+_ARRAY_FIELDS = ("radius", "width", "height", "damping_se", "damping_bt", "v_star", "u_star",
+                 "base_position", "base_rotation")
+
+
+def _frozen(value):
+    """A read-only float copy of an array field (scalars stay Python floats)."""
+    if value is None:
+        return None
+    a = np.array(value, dtype=float)
+    if a.ndim == 0:
+        return float(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
 class Rod:
-    """A Cosserat rod.
+    """A Cosserat rod: an immutable value (read-only arrays, equality, hash).
+
+    It is validated when constructed: a bad field raises ``ValueError`` naming it.
 
     Parameters
     ----------
@@ -89,6 +106,24 @@ class Rod:
     u_star: np.ndarray | None = None
     base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     base_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+
+    def __post_init__(self):
+        for name in _ARRAY_FIELDS:
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+        self._validate()
+
+    def _key(self) -> tuple:
+        def part(v):
+            return v.tobytes() + str(v.shape).encode() if isinstance(v, np.ndarray) else v
+        return tuple(part(getattr(self, f.name)) for f in fields(self))
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, Rod):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
 
     @classmethod
     def tapered(cls, length: float, N: int, r_proximal: float, r_distal: float, **kw) -> Rod:
@@ -139,29 +174,55 @@ class Rod:
         shape, a, b = self.section_dims()
         return np.pi * a**2 if shape == "circular" else a * b
 
-    def model(self):
-        """Validate and build the C++ model (``softarm._core.RodModel``)."""
+    def _validate(self) -> tuple[str, np.ndarray, np.ndarray]:
+        """Check every field; returns the section (shape, dim_a, dim_b)."""
         _check_N(self.N)
-        for name in ("length", "E", "density"):
-            val = getattr(self, name)
-            if not (np.isfinite(val) and val > 0):
+        for name, low in (("length", 0.0), ("E", 0.0), ("density", 0.0), ("tau", None)):
+            val = _real(name, getattr(self, name))
+            if low is not None and not val > low:
                 raise ValueError(f"{name} must be positive and finite, got {val}")
-        if not (np.isfinite(self.tau) and self.tau >= 0):
-            raise ValueError(f"tau must be >= 0 [s], got {self.tau}")
+            if low is None and not val >= 0:
+                raise ValueError(f"{name} must be >= 0 [s], got {val}")
         shape, a, b = self.section_dims()
         nn = self.N + 1
         rot = np.asarray(self.base_rotation, dtype=float)
         pos = np.asarray(self.base_position, dtype=float)
         if rot.shape != (3, 3) or pos.shape != (3,):
             raise ValueError("base_position must have shape (3,) and base_rotation (3, 3)")
+        if not (np.all(np.isfinite(rot)) and np.all(np.isfinite(pos))):
+            raise ValueError("base_position and base_rotation must be finite")
+        if np.abs(rot.T @ rot - np.eye(3)).max() > 1e-6 or np.linalg.det(rot) < 0:
+            raise ValueError("base_rotation must be a rotation matrix (orthonormal, det +1)")
         G = self.shear_modulus
         if not (np.isfinite(G) and G > 0):
             raise ValueError(f"G must be positive [Pa], got {G}")
+        for name in ("damping_se", "damping_bt", "v_star", "u_star"):
+            _rows3(name, getattr(self, name), nn)
+        return shape, a, b
+
+    def model(self):
+        """Build the C++ model (``softarm._core.RodModel``) of this (already validated) rod."""
+        shape, a, b = self._validate()
+        nn = self.N + 1
+        pos = np.asarray(self.base_position, dtype=float)
+        rot = np.asarray(self.base_rotation, dtype=float)
+        G = self.shear_modulus
         return core.make_model(
             float(self.length), int(self.N), shape, a, b, float(self.E), G, float(self.density),
             float(self.tau), _rows3("damping_se", self.damping_se, nn),
             _rows3("damping_bt", self.damping_bt, nn), _rows3("v_star", self.v_star, nn),
             _rows3("u_star", self.u_star, nn), pos, rot)
+
+
+def _real(name: str, value) -> float:
+    """``value`` as a finite float, or a ValueError naming the field."""
+    try:
+        val = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
+    if not np.isfinite(val):
+        raise ValueError(f"{name} must be a finite number, got {val}")
+    return val
 
 
 def _check_N(N) -> None:

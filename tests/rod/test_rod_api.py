@@ -9,13 +9,13 @@ from softarm.simulator import Simulator
 
 
 def test_invalid_rods_name_the_parameter():
-    with pytest.raises(ValueError, match="N"):
+    with pytest.raises(ValueError, match=r"\bN\b.*integer >= 2"):
         Rod(length=1.0, N=1, radius=0.01, E=1e6, density=1000).model()
-    with pytest.raises(ValueError, match="length"):
+    with pytest.raises(ValueError, match=r"^length must be positive"):
         Rod(length=-1.0, N=10, radius=0.01, E=1e6, density=1000).model()
-    with pytest.raises(ValueError, match="E"):
+    with pytest.raises(ValueError, match=r"^E must be positive"):
         Rod(length=1.0, N=10, radius=0.01, E=0.0, density=1000).model()
-    with pytest.raises(ValueError, match="density"):
+    with pytest.raises(ValueError, match=r"^density must be positive"):
         Rod(length=1.0, N=10, radius=0.01, E=1e6, density=-5).model()
     with pytest.raises(ValueError, match="radius"):
         Rod(length=1.0, N=10, radius=np.full(5, 0.01), E=1e6, density=1000).model()
