@@ -43,3 +43,11 @@ def test_demo_writes_figures(tmp_path):
     assert summary["steps"] == 10
     assert (tmp_path / "snapshots.png").stat().st_size > 10_000
     assert (tmp_path / "tip_trajectory.png").stat().st_size > 10_000
+
+
+def test_version_flag_prints_the_package_version():
+    import softarm
+
+    res = _run("--version")
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == f"softarm {softarm.__version__}"

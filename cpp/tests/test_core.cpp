@@ -11,6 +11,9 @@
 #include "test_rods.hpp"
 
 // Count heap allocations so a test can assert that a time step allocates nothing.
+// GCC 12 wrongly reports free() on memory from this malloc-based operator new once it is
+// inlined (-Wmismatched-new-delete); the pairs below are matched by construction.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
 static std::atomic<long> g_allocs{0};
 void* operator new(std::size_t n) {
   g_allocs++;
