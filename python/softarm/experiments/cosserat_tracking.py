@@ -18,6 +18,7 @@ import argparse
 import json
 import os
 import sys
+import textwrap
 import time
 
 import numpy as np
@@ -127,9 +128,6 @@ def case_figure(path: str, arm: str, case: str, ctl, res) -> None:
     """Figs. 3.2/3.3/3.5/3.6-like PNG: four snapshots with the segment rings, the applied
     actuator moments or forces (local frame, one line per segment), and the tracked component of
     every segment against the reference of the segment the dissertation plots."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     comps = CASES[case][2]
@@ -178,26 +176,46 @@ def case_figure(path: str, arm: str, case: str, ctl, res) -> None:
 
 
 def sweep_figure(path: str, curves: list) -> None:
-    """Fig. 3.4-like PNG: node average of ||e(t)||_2 over time for every (N, dt, rho)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    """Fig. 3.4-like PNG: node average of ||e(t)||_2 over time, one panel per (density, dt) and
+    one line per N, so each panel has a handful of distinguishable curves."""
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
-    for ax, inset in ((axes[0], False), (axes[1], True)):
-        for rec, t, e in curves:
-            lbl = f"N={rec['N']}, dt={rec['dt_s']}, rho={rec['density_kg_m3']:.0f}"
-            sel = t <= 10.0 if inset else slice(None)
-            ax.plot(t[sel], e[sel], lw=0.9, label=lbl)
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("average over nodes of ||e(t)||_2")
-        ax.set_yscale("log")
-        ax.set_title("first 10 s" if inset else "shear, decaying reference (Fig. 3.4)")
-    axes[0].legend(fontsize=5, ncol=2)
-    fig.tight_layout()
+    rhos = sorted({rec["density_kg_m3"] for rec, _, _ in curves})
+    dts = sorted({rec["dt_s"] for rec, _, _ in curves})
+    Ns = sorted({rec["N"] for rec, _, _ in curves})
+    colors = dict(zip(Ns, plt.cm.viridis(np.linspace(0.0, 0.85, len(Ns)))))
+    fig, axes = plt.subplots(len(rhos), len(dts), figsize=(2.6 * len(dts) + 1, 2.3 * len(rhos) + 0.8),
+                             sharex=True, sharey=True, squeeze=False)
+    for rec, t, e in curves:
+        ax = axes[rhos.index(rec["density_kg_m3"]), dts.index(rec["dt_s"])]
+        ax.semilogy(t, e, lw=1.0, color=colors[rec["N"]], label=f"N = {rec['N']}")
+    for i, rho in enumerate(rhos):
+        axes[i, 0].set_ylabel(f"rho {rho:.0f} kg/m^3\nmean ||e||_2", fontsize=8)
+    for k, dt in enumerate(dts):
+        axes[0, k].set_title(f"dt = {dt} s", fontsize=9)
+        axes[-1, k].set_xlabel("t [s]", fontsize=8)
+    for ax in axes.flat:
+        ax.tick_params(labelsize=7)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper right", fontsize=7, ncol=len(Ns))
+    fig.suptitle("shear, decaying reference, straight start (Fig. 3.4)", fontsize=10, x=0.4)
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def difference_reason(law: str, feedforward: str, start: str) -> str:
+    """One line on why a case's NRMSE differs from the published one (docs/cosserat_tracking.md)."""
+    if law == "literal":
+        return ("the law as printed applies a force (N) as a distributed load (N/m); it does not "
+                "set the local strain")
+    if start == "straight":
+        return "starts straight, not at the reference: the initial error decays by (3.18)"
+    if feedforward == "analytic":
+        return ("analytic reference derivatives differ from the BDF ones by O((omega dt)^2); "
+                "that difference drives the error")
+    return ("model-exact law (3.17) with BDF feedforward from the reference: (3.18) is "
+            "homogeneous, only round-off and RK4 truncation remain")
 
 
 # ----- studies -----------------------------------------------------------------------------------
@@ -227,7 +245,10 @@ def cases_study(out: str, quick: bool, figures: bool) -> list[dict]:
                 n_steps = len(res.t) - 1
                 for field, i, key in CASES[case][2]:
                     val = component_nrmse(res, field, i)
+                    far = not (0.5 <= val / pub[key] <= 2.0) if pub[key] else val > 1.0
+                    reason = difference_reason(law, ff, base["start"]) if far else None
                     records.append({**base, "component": f"{field}_{'xyz'[i]}", "converged": True,
+                                    "reason": reason,
                                     "N": ctl.n_nodes - 1, "dt_s": ctl.sim.dt, "duration_s": dur,
                                     "nrmse_percent": val, "published_nrmse_percent": pub[key],
                                     "published_bound_percent": pub["all_cases_below"],
@@ -325,7 +346,7 @@ def failure_study(out: str, quick: bool, figures: bool) -> list[dict]:
     results = {}
     for law in ("inverse_dynamics", "literal"):
         for n_failed, segs in patterns.items():
-            _log(f"[failure] law={law} failed segments {list(segs)}")
+            _log(f"[failure] law={law} failed segments (1-based) {[k + 1 for k in segs]}")
             dur = 12.0 if quick else 120.0
             try:
                 ctl, res = run_case("hydrogel", "bending", law=law, N=40 if quick else None,
@@ -355,9 +376,6 @@ def failure_study(out: str, quick: bool, figures: bool) -> list[dict]:
             records.append(rec)
             results[(law, n_failed)] = (ctl, res)
     if figures:
-        import matplotlib
-
-        matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
         fig, axes = plt.subplots(1, 2, figsize=(12, 4))
@@ -418,22 +436,29 @@ def decay_study(out: str, quick: bool, figures: bool) -> list[dict]:
 
 def _table(records: list[dict]) -> str:
     """Plain-text report of the records."""
-    lines = ["arm       case       comp  law               ff        start      ours NRMSE %   published %"]
+    lines = ["arm       case       comp law       ff       start     ours NRMSE %  published %",
+             "          (a line in brackets: why ours is far from the published value)"]
     for r in records:
         if r["study"] != "cases":
             continue
         ours = "diverged" if not r["converged"] else f"{r['nrmse_percent']:.3g}"
-        lines.append(f"{r['arm']:<9s} {r['case']:<10s} {r['component']:<5s} {r['law']:<17s} "
-                     f"{r['feedforward']:<9s} {r['start']:<10s} {ours:>12s}   {r['published_nrmse_percent']}")
+        law = "inv.dyn." if r["law"] == "inverse_dynamics" else r["law"]
+        lines.append(f"{r['arm']:<9s} {r['case']:<10s} {r['component']:<4s} {law:<9s} "
+                     f"{r['feedforward']:<8s} {r['start']:<9s} {ours:>12s}  "
+                     f"{r['published_nrmse_percent']:>11}")
+        why = r.get("reason") or (None if r["converged"] else r.get("error", "").split(":")[0])
+        if why:
+            lines += textwrap.wrap(f"[{why}]", 100, initial_indent=" " * 10,
+                                   subsequent_indent=" " * 11)
     lines.append("")
-    lines.append("(3.18) decay from the undeformed arm, middle node: component, e(0), e(end), "
-                 "max |e - BDF2 ODE| / e(0), max |e - continuous ODE| / e(0)")
+    lines.append("(3.18) decay from the undeformed arm, middle node: component, e(0), e(end),")
+    lines.append("  max |e - BDF2 ODE| / e(0), max |e - continuous ODE| / e(0)")
     for r in records:
         if r["study"] == "decay":
             lines.append(f"  {r['component']}  {r['initial_error']:9.3g} {r['final_error']:9.3g}  "
                          f"{r['max_dev_from_bdf2_ode_rel']:.2e}  {r['max_dev_from_continuous_ode_rel']:.2e}")
     lines.append("")
-    lines.append("sweep (shear, decaying reference, straight start): law rho N dt -> mean ||e|| or diverged")
+    lines.append("sweep (shear, decaying reference, straight start): law rho N dt -> mean ||e||")
     for r in records:
         if r["study"] == "sweep":
             if not r["converged"]:
@@ -442,8 +467,8 @@ def _table(records: list[dict]) -> str:
                 val = f"{r['mean_error_norm']:.3g}" if "mean_error_norm" in r else "converged"
             lines.append(f"  {r['law']:<17s} {r['density_kg_m3']:6.0f} {r['N']:4d} {r['dt_s']:5.2f} -> {val}")
     lines.append("")
-    lines.append("failure mask (bending, hydrogel): law, failed segments -> NRMSE u_x [%] of healthy / failed "
-                 "segments (healthy distal of the last failure | healthy proximal)")
+    lines.append("failure mask (bending, hydrogel): law, failed segments (1-based) -> NRMSE u_x [%]")
+    lines.append("  of healthy / failed segments (healthy distal of the last failure | healthy proximal)")
     for r in records:
         if r["study"] == "failure":
             if not r["converged"]:
