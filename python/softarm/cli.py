@@ -15,6 +15,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "validate": ("softarm.experiments.validate:main", "check the rod solver against known answers"),
     "sim-devices": ("softarm.hardware.cli:sim_devices_main", "start simulated lab devices"),
     "record": ("softarm.hardware.cli:record_main", "record an experiment from a scenario file"),
+    "sweep": ("softarm.sweep.cli:main", "run a parameter sweep / Monte-Carlo study on Dask"),
 }
 
 REPRODUCE: dict[str, tuple[str, str]] = {
