@@ -41,6 +41,7 @@ def _usage() -> str:
     lines.append(f"  {'reproduce <target>':<20s}regenerate a part of the dissertation:")
     for name, (_, text) in REPRODUCE.items():
         lines.append(f"      {name:<18s}{text}")
+    lines.append(f"      {'all':<18s}every section above, then one report (index.html, report.json)")
     lines.append("")
     lines.append("Run 'softarm <command> --help' for the options of a command.")
     return "\n".join(lines)
@@ -63,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
             print(_usage())
             return 0 if rest else 2
         target = rest[0]
+        if target == "all":  # every section above, then one report (softarm.report)
+            return _run("softarm.report.reproduce_all:main", rest[1:])
         if target not in REPRODUCE:
             print(f"softarm reproduce: unknown target {target!r}; "
                   f"choose one of {', '.join(REPRODUCE)}", file=sys.stderr)

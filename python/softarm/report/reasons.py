@@ -1,0 +1,112 @@
+"""One-line reasons for differences between our numbers and the published ones.
+
+A reason comes, in this order, from the record itself (a ``reason`` or ``note`` field the
+section wrote), from the first matching rule below (section, table, row and quantity patterns,
+verdict), or from a general statement of what the difference is. The rules summarize what each
+part's doc (docs/*.md) found when it investigated the difference; they state causes, not numbers,
+so they hold for the quick and the full runs alike.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Rule:
+    section: str
+    reason: str
+    table: str = ".*"
+    row: str = ".*"
+    quantity: str = ".*"
+    verdict: str = ".*"
+
+    def matches(self, section: str, cmp: dict) -> bool:
+        return (self.section == section and re.search(self.table, cmp["table"]) is not None
+                and re.search(self.row, cmp["row"]) is not None
+                and re.search(self.quantity, cmp["quantity"]) is not None
+                and re.fullmatch(self.verdict, cmp["verdict"]) is not None)
+
+
+RULES: list[Rule] = [
+    # ----- Section 3.1 (docs/cosserat_tracking.md) -----
+    Rule("cosserat-tracking", "a run that diverged (boundary-value solve failed) has no NRMSE",
+         quantity="nrmse", verdict="not reproduced", row="converged=False"),
+    Rule("cosserat-tracking",
+         "analytic feedforward: the reference's exact derivatives differ from the BDF (3.3) "
+         "derivatives the time discretization sees, an O((omega dt)^2) error (omega dt = 2.2 for "
+         "the hydrogel shear case)", row="feedforward=analytic", verdict="not reproduced"),
+    Rule("cosserat-tracking",
+         "the literal (3.10) realization misses the inertial and damping terms the inverse-dynamics "
+         "realization includes (docs/cosserat_tracking.md, 'two realizations')",
+         row="law=literal", verdict="not reproduced"),
+    Rule("cosserat-tracking",
+         "started at rest in the reference's t = 0 shape with BDF feedforward, the discrete closed "
+         "loop is homogeneous and tracks to round-off; the published runs likely started from the "
+         "straight arm (see the start=straight rows)", row="start=reference", verdict="better"),
+    Rule("cosserat-tracking",
+         "from the straight arm the initial error decays by (3.18) with time constant 3.1 s; a "
+         "reference that is zero at t = 0 (u_x, v_z) has no transient and tracks to round-off",
+         row="start=straight", verdict="better"),
+    Rule("cosserat-tracking",
+         "from the straight arm the NRMSE is the (3.18) transient, whose size depends on the "
+         "reference's value at t = 0 and on the run length", row="start=straight",
+         verdict="not reproduced"),
+    Rule("cosserat-tracking",
+         "the silicone arm uses Table 3.1's literal crystalline-silicon values (E3) and 10x "
+         "amplitudes; the dissertation gives no separate silicone numbers",
+         row="arm=silicone"),
+    Rule("cosserat-tracking", "a shorter, coarser run (--quick: N 20, a tenth of the duration) "
+         "than the published one", verdict="not reproduced"),
+    # ----- Section 2.1 (docs/beam_hinf.md) -----
+    Rule("beam-hinf",
+         "from the Section 2.1.4 initialization, structuring K in one round jumps gamma up and the "
+         "alternation descends slowly; the published value is not reached (docs/beam_hinf.md)",
+         row="algorithm_[12]", quantity="gamma", verdict="not reproduced"),
+    Rule("beam-hinf",
+         "certified by an independent closed-loop H-inf norm (E4); the published gamma was not "
+         "certified and is above what our run of the same algorithm reaches",
+         quantity="gamma", verdict="better"),
+    # ----- Section 2.2 (docs/manipulator.md) -----
+    Rule("manipulator",
+         "the published value is an experiment on the real manipulator; ours is a simulation of "
+         "the identified model, which has no unmodelled dynamics", table="2.3",
+         verdict="better"),
+    Rule("manipulator",
+         "the published value is an experiment on the real manipulator; ours is a simulation of "
+         "the identified model (E10: the published model is in deviation coordinates)", table="2.3"),
+    Rule("manipulator",
+         "the printed gains on the printed model barely move its slow open-loop poles (E10), so "
+         "they cannot give the published errors; our rows use our own designs",
+         table="2.2", row="Hinf|hinf|printed", verdict="not reproduced"),
+    Rule("manipulator",
+         "our servo has integral action and internal models at the path's frequencies; the "
+         "published controllers are static or observer-based", table="2.2", verdict="better"),
+    Rule("manipulator",
+         "with the noise (2.29) inside the loop's bandwidth, the internal model feeds the noise "
+         "through (docs/manipulator.md); the noise-model servo is the fix under way (issue 14)",
+         table="2.2", verdict="not reproduced"),
+    Rule("manipulator",
+         "the payload contact (friction, slip) is an assumption of ours; the published value is a "
+         "measurement", table="2.4"),
+    Rule("manipulator",
+         "identified from a simulated record of the printed model with white measurement noise, "
+         "not from the lab's data", table="identification"),
+]
+
+
+def reason_for(section: str, rec: dict, cmp: dict) -> str:
+    """One line explaining a difference beyond tolerance (never empty)."""
+    for key in ("reason", "note", "why"):
+        if isinstance(rec.get(key), str) and rec[key].strip():
+            return rec[key].strip().splitlines()[0]
+    for rule in RULES:
+        if rule.matches(section, cmp):
+            return rule.reason
+    if cmp["ours"] is None:
+        return "no value of ours (the run did not produce this quantity)"
+    if cmp["verdict"] == "better":
+        return (f"ours is {'lower' if cmp['better_is'] == 'lower' else 'higher'} than published; "
+                "no cause recorded by this section")
+    return "differs beyond the tolerance; no cause recorded by this section"
