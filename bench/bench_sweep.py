@@ -42,6 +42,22 @@ def _spec(case: str, n: int, out: str):
                                     "law": ["inverse_dynamics", "literal"][: max(1, n // 8)]}})
 
 
+def _payload_bytes(spec, rows) -> tuple[float, float]:
+    """Mean pickled size [bytes] of what the client sends per task (function reference, study
+    import path, key, parameters, seed) and of the row a worker returns."""
+    import cloudpickle
+
+    from softarm.sweep import expand
+    from softarm.sweep.registry import lookup
+    from softarm.sweep.task import execute
+
+    study = lookup(spec.study)
+    tasks = expand(spec)
+    sent = [len(cloudpickle.dumps((execute, study.task, study.name, k, p, s))) for k, p, s in tasks]
+    back = [len(cloudpickle.dumps(r)) for r in rows]
+    return statistics.mean(sent), statistics.mean(back)
+
+
 def _loadavg() -> float:
     try:
         with open("/proc/loadavg") as fh:
@@ -83,11 +99,14 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"[bench_sweep] {case} repeat {rep}: serial {ser[-1]:.2f} s, "
                           f"parallel {par[-1]:.2f} s", file=sys.stderr)
                 s, p = statistics.median(ser), statistics.median(par)
+                sent, back = _payload_bytes(spec, res.rows)
                 records.append({"case": case, "tasks": res.n_tasks, "workers": a.workers,
                                 "repeats": a.repeats, "serial_s": s, "parallel_s": p,
                                 "speedup": s / p, "overhead_ms_per_task": statistics.median(over),
                                 "serial_s_min": min(ser), "parallel_s_min": min(par),
-                                "cluster_startup_s": startup})
+                                "cluster_startup_s": startup, "bytes_sent_per_task": sent,
+                                "bytes_returned_per_task": back,
+                                "task_wall_s_median": statistics.median(r["wall_time_s"] for r in res.rows)})
     finally:
         client.close()
         cluster.close()
