@@ -80,13 +80,14 @@ def test_errata_tests_are_found_by_the_erratum_they_name(tmp_path):
     t.mkdir(parents=True)
     (t / "test_a.py").write_text('"""Module about E12."""\n\n'
                                  "def test_one():\n    # Errata E7: moment about the centroid\n    pass\n\n"
-                                 "def test_two():\n    x = 1E3  # not an erratum\n\n"
+                                 "def test_two():\n    x = 1E3  # not an erratum\n    s = 'E9 as data'\n\n"
                                  "def test_errata_e5_area():\n    pass\n")
     found = errata.find_tests(tmp_path / "tests")
     assert found["E7"] == ["tests/part/test_a.py::test_one"]
     assert found["E5"] == ["tests/part/test_a.py::test_errata_e5_area"]
     assert found["E12"] == ["tests/part/test_a.py"]          # only the module docstring names it
     assert found["E1"] == [] and found["E3"] == []           # "1E3" is a number
+    assert found["E9"] == []                                 # a string literal is data
     out = errata.run_tests(["tests/part/test_a.py::test_one", "tests/part/test_a.py"], str(tmp_path),
                            str(tmp_path / "j.xml"))
     assert out == {"tests/part/test_a.py::test_one": "passed", "tests/part/test_a.py": "passed"}

@@ -1,8 +1,9 @@
 """The dissertation's errata E1-E13 (shared/DESIGN.md section 6) and the tests that check each.
 
 Which test checks an erratum is found, not listed by hand: every test function whose name,
-docstring, comments or body mention ``E<n>`` (as a word) is attributed to that erratum; a test
-module whose docstring mentions it covers it only if none of its functions do. So a test added
+docstring or comments mention ``E<n>`` (as a word) is attributed to that erratum; a test
+module whose docstring mentions it covers it only if none of its functions do. String literals
+in code do not count (a test of this report mentions errata as data, not as what it checks). So a test added
 by another part of the project shows up in the report as soon as it names its erratum.
 :func:`run_tests` runs the found tests with pytest and returns each one's outcome.
 """
@@ -10,10 +11,12 @@ by another part of the project shows up in the report as soon as it names its er
 from __future__ import annotations
 
 import ast
+import io
 import os
 import re
 import subprocess
 import sys
+import tokenize
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -55,6 +58,18 @@ def _mentions(text: str) -> set[str]:
     return {f"E{m}" for m in _TOKEN.findall(text)}
 
 
+def _comments(text: str) -> list[tuple[int, str]]:
+    """(line, text) of every comment of a Python source."""
+    out = []
+    try:
+        for tok in tokenize.generate_tokens(io.StringIO(text).readline):
+            if tok.type == tokenize.COMMENT:
+                out.append((tok.start[0], tok.string))
+    except (tokenize.TokenError, SyntaxError):
+        pass
+    return out
+
+
 def find_tests(tests_dir: str | os.PathLike) -> dict[str, list[str]]:
     """``{"E1": ["tests/beam/test_beam_model.py::test_x", ...], ...}`` for every erratum, with
     node ids relative to the folder above ``tests_dir``."""
@@ -67,13 +82,14 @@ def find_tests(tests_dir: str | os.PathLike) -> dict[str, list[str]]:
         except SyntaxError:
             continue
         rel = path.relative_to(root.parent).as_posix()
-        lines = text.splitlines()
+        comments = _comments(text)
         covered: set[str] = set()
         funcs = [n for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))
                  and n.name.startswith("test")]
         for fn in funcs:
-            src = "\n".join(lines[fn.lineno - 1:fn.end_lineno]) + " " + fn.name.replace("_", " ")
-            for e in sorted(_mentions(src) | _mentions(fn.name.replace("_", " ").upper())):
+            src = " ".join([ast.get_docstring(fn) or "", fn.name.replace("_", " ").upper()]
+                           + [c for ln, c in comments if fn.lineno <= ln <= fn.end_lineno])
+            for e in sorted(_mentions(src)):
                 if e in found:
                     found[e].append(f"{rel}::{fn.name}")
                     covered.add(e)
