@@ -30,11 +30,13 @@ def test_pairs_read_both_numbers_from_the_record():
     rec = {"study": "cases", "arm": "hydrogel", "nrmse_percent": 1e-8, "published_nrmse_percent": 5.0,
            "published_bound_percent": 7.0,                   # no ours: not a pair
            "gamma_certified": 1.2, "gamma_published": 1.42,
-           "xy_mae_mm": 0.3, "published_experiment_xy_mae_mm": 0.25}
+           "xy_mae_mm": 0.3, "published_experiment_xy_mae_mm": 0.25,
+           "xy_nmae_percent": 2.0, "published_experiment_nmae_percent": 8.0}   # unique suffix
     got = {(q, o, p) for q, o, p in compare.pairs(rec)}
     assert got == {("nrmse_percent", "nrmse_percent", "published_nrmse_percent"),
                    ("gamma", "gamma_certified", "gamma_published"),
-                   ("xy_mae_mm", "xy_mae_mm", "published_experiment_xy_mae_mm")}
+                   ("xy_mae_mm", "xy_mae_mm", "published_experiment_xy_mae_mm"),
+                   ("xy_nmae_percent", "xy_nmae_percent", "published_experiment_nmae_percent")}
     rows = compare.comparisons("cosserat-tracking", [rec], tol=0.1)
     for r in rows:
         assert r["ours"] == rec[r["ours_key"]] and r["published"] == rec[r["published_key"]]

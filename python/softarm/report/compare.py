@@ -3,7 +3,8 @@
 A reproduce command's record carries our value and the published one side by side
 (shared/DESIGN.md 5). Pairs are found by key: ``published_<q>`` with ``<q>``,
 ``published_experiment_<q>`` with ``<q>`` (the dissertation measured it; we simulate it), and
-``<q>_published`` with ``<q>_certified`` or ``<q>``. Nothing is retyped: both numbers are read
+``<q>_published`` with ``<q>_certified`` or ``<q>``; where ``<q>`` is absent, the one key ending
+in ``_<q>`` (``published_experiment_nmae_percent`` with ``xy_nmae_percent``). Nothing is retyped: both numbers are read
 from the record, and ``record_index`` says which one.
 
 Verdict, for a relative difference d = (ours - published) / |published| and tolerance tol:
@@ -25,6 +26,9 @@ DEFAULT_TOLERANCE = 0.10
 
 _LOWER_BETTER = re.compile(r"(nrmse|nmae|rmse|mae|error|gamma|residual|settling)")
 _HIGHER_BETTER = re.compile(r"(fit_percent|decay_rate)")
+#: Numeric record fields that identify a row rather than measure it (shown in its label).
+_NUMERIC_LABELS = ("N", "n_segments", "d_mm", "load_g", "payload_plus_load_g", "snr_db",
+                   "dt_s", "density_kg_m3", "n_failed_segments")
 #: Record fields that never label a row (too long or not identifying).
 _NOT_LABELS = {"error", "figures", "figure", "note", "reason", "divergence", "k_hinf_ours",
                "command", "failed_segments"}
@@ -61,25 +65,33 @@ def label_of(rec: dict) -> str:
     for k, v in rec.items():
         if k in _NOT_LABELS or k in ("table", "study", "record_type") or k.startswith("published"):
             continue
-        if isinstance(v, str) and len(v) <= 40:
+        if isinstance(v, str) and len(v) <= 60:
             parts.append(f"{k}={v}")
-        elif isinstance(v, bool) and k in ("noise_and_disturbance", "noise_disturbance"):
+        elif isinstance(v, bool) and k in ("noise_and_disturbance", "noise_disturbance", "converged"):
             parts.append(f"{k}={v}")
+        elif k in _NUMERIC_LABELS and isinstance(v, (int, float)) and not isinstance(v, bool):
+            parts.append(f"{k}={v:g}")
     return ", ".join(parts) or "-"
+
+
+def _ours_key(rec: dict, q: str) -> str | None:
+    """``q`` itself, else the one key ending in ``_q`` (``nmae_percent`` -> ``xy_nmae_percent``)."""
+    if q in rec:
+        return q
+    cands = [k for k in rec if k.endswith("_" + q) and not k.startswith("published")]
+    return cands[0] if len(cands) == 1 else None
 
 
 def pairs(rec: dict) -> list[tuple[str, str, str]]:
     """``[(quantity, ours_key, published_key)]`` of a record."""
     out = []
     for key in rec:
-        if key.startswith("published_experiment_"):
-            q = key[len("published_experiment_"):]
-            if q in rec:
-                out.append((q, q, key))
-        elif key.startswith("published_"):
-            q = key[len("published_"):]
-            if q in rec:
-                out.append((q, q, key))
+        if key.startswith("published_experiment_") or key.startswith("published_"):
+            q = key[len("published_experiment_"):] if key.startswith("published_experiment_") \
+                else key[len("published_"):]
+            ours = _ours_key(rec, q)
+            if ours is not None:
+                out.append((ours, ours, key))
         elif key.endswith("_published"):
             q = key[: -len("_published")]
             for ours in (f"{q}_certified", q):

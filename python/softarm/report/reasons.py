@@ -70,26 +70,34 @@ RULES: list[Rule] = [
          quantity="gamma", verdict="better"),
     # ----- Section 2.2 (docs/manipulator.md) -----
     Rule("manipulator",
-         "the published value is an experiment on the real manipulator; ours is a simulation of "
-         "the identified model, which has no unmodelled dynamics", table="2.3",
+         "the published value is an experiment on the real manipulator; ours simulates the "
+         "identified model, which has no unmodelled dynamics", table="2.3", verdict="better"),
+    Rule("manipulator",
+         "the published value is an experiment on the real manipulator; ours simulates the "
+         "identified model (E10)", table="2.3"),
+    Rule("manipulator",
+         "the printed gains barely move the printed model's slow open-loop poles (loop gain about "
+         "0.05 at DC), so the error is nearly the reference itself (E10)",
+         table="2.2", row="controller=[a-z_]*printed", verdict="not reproduced"),
+    Rule("manipulator",
+         "D11 = [I 0 0] puts a floor of gamma = 1 at every frequency and a near-zero static gain "
+         "reaches it: optimizing (2.25)-(2.26) asks for no tracking (docs/manipulator.md)",
+         table="2.2", row="controller=hinf_lmi", verdict="not reproduced"),
+    Rule("manipulator",
+         "an observer-based state feedback with static feedforward and no integral action leaves "
+         "a steady tracking error on this slow plant", table="2.2", row="observer_lq",
+         verdict="not reproduced"),
+    Rule("manipulator",
+         "the noise (2.29) lies below the reference frequency, so a loop that tracks feeds it "
+         "through; the published noise rows are small only because the printed loop is almost open",
+         table="2.2", row="noise_and_disturbance=True", verdict="not reproduced"),
+    Rule("manipulator",
+         "our designs have integral action (and the servo resonators at the path's frequencies), "
+         "which the published static H-inf and observer controllers lack", table="2.2",
          verdict="better"),
     Rule("manipulator",
-         "the published value is an experiment on the real manipulator; ours is a simulation of "
-         "the identified model (E10: the published model is in deviation coordinates)", table="2.3"),
-    Rule("manipulator",
-         "the printed gains on the printed model barely move its slow open-loop poles (E10), so "
-         "they cannot give the published errors; our rows use our own designs",
-         table="2.2", row="Hinf|hinf|printed", verdict="not reproduced"),
-    Rule("manipulator",
-         "our servo has integral action and internal models at the path's frequencies; the "
-         "published controllers are static or observer-based", table="2.2", verdict="better"),
-    Rule("manipulator",
-         "with the noise (2.29) inside the loop's bandwidth, the internal model feeds the noise "
-         "through (docs/manipulator.md); the noise-model servo is the fix under way (issue 14)",
-         table="2.2", verdict="not reproduced"),
-    Rule("manipulator",
-         "the payload contact (friction, slip) is an assumption of ours; the published value is a "
-         "measurement", table="2.4"),
+         "the payload contact (friction, slip) is our assumption, giving the no-slip bound; the "
+         "published value is a measurement", table="2.4"),
     Rule("manipulator",
          "identified from a simulated record of the printed model with white measurement noise, "
          "not from the lab's data", table="identification"),

@@ -5,13 +5,14 @@ Sections are discovered from ``softarm.cli.REPRODUCE`` (whatever is registered o
 which dissertation figure. A section known here but not registered is reported as missing.
 
 Each run is ``python -m softarm.cli reproduce NAME --json --out DIR/sections/NAME [--quick]``
-(``--quick`` only if the section's ``--help`` offers it); stdout (the records) is saved as
+(``--quick`` only if the section's command defines it); stdout (the records) is saved as
 ``records.json``, stderr as ``log.txt``, and ``run.json`` holds the command, exit code, wall
 time and status, so the report can be rebuilt later without recomputing.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import re
@@ -80,14 +81,18 @@ def _section_cmd(name: str, out: str, quick_flag: bool) -> list[str]:
     return cmd + (["--quick"] if quick_flag else [])
 
 
-def supports_quick(name: str, env: dict | None = None) -> bool:
-    """Whether ``softarm reproduce NAME --help`` lists ``--quick``."""
-    try:
-        p = subprocess.run([sys.executable, "-m", "softarm.cli", "reproduce", name, "--help"],
-                           capture_output=True, text=True, timeout=120, env=env, check=False)
-    except subprocess.TimeoutExpired:
+def supports_quick(name: str) -> bool:
+    """Whether the section's command defines a ``--quick`` option (read from its module's
+    source without importing it; ``softarm reproduce NAME --help`` would cost a process)."""
+    from softarm.cli import REPRODUCE
+
+    if name not in REPRODUCE:
         return False
-    return "--quick" in p.stdout
+    spec = importlib.util.find_spec(REPRODUCE[name][0].split(":")[0])
+    if spec is None or not spec.origin or not os.path.exists(spec.origin):
+        return False
+    with open(spec.origin, encoding="utf-8") as fh:
+        return re.search(r"""add_argument\(\s*["']--quick["']""", fh.read()) is not None
 
 
 def display_command(name: str, out: str, quick_flag: bool) -> str:
@@ -102,7 +107,7 @@ def run_section(name: str, root: str, quick: bool, timeout_s: float) -> dict:
     os.makedirs(out, exist_ok=True)
     env = dict(os.environ)
     env.setdefault("MPLBACKEND", "Agg")
-    quick_flag = quick and supports_quick(name, env)
+    quick_flag = quick and supports_quick(name)
     cmd = _section_cmd(name, out, quick_flag)
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     t0 = time.perf_counter()
