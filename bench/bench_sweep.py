@@ -26,12 +26,12 @@ import tempfile
 import time
 
 
-def _spec(case: str, n: int, out: str):
+def _spec(case: str, n: int, out: str, probe_iter: int = 4000):
     from softarm.sweep import spec_from_dict
 
     if case == "probe_cpu":
         return spec_from_dict({"study": "probe", "output": out, "figure": False,
-                               "fixed": {"n_iter": 4000}, "grid": {"x": [float(i) for i in range(n)]}})
+                               "fixed": {"n_iter": probe_iter}, "grid": {"x": [float(i) for i in range(n)]}})
     if case == "noop":
         return spec_from_dict({"study": "probe", "output": out, "figure": False,
                                "grid": {"x": [float(i) for i in range(n)]}})
@@ -71,6 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 2)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--tasks", type=int, default=16)
+    ap.add_argument("--probe-iter", type=int, default=4000,
+                    help="iterations of a probe_cpu task (4000: about 0.15 s on a quiet core)")
     ap.add_argument("--cases", nargs="*", default=["probe_cpu", "segment_failures", "noop"])
     a = ap.parse_args(argv)
     from softarm.sweep import run_sweep
@@ -86,11 +88,11 @@ def main(argv: list[str] | None = None) -> int:
             for case in a.cases:
                 ser, par, over = [], [], []
                 for rep in range(a.repeats):
-                    spec = _spec(case, a.tasks, os.path.join(tmp, f"{case}_s{rep}.parquet"))
+                    spec = _spec(case, a.tasks, os.path.join(tmp, f"{case}_s{rep}.parquet"), a.probe_iter)
                     ts = time.perf_counter()
                     run_sweep(spec, serial=True, progress=False)
                     ser.append(time.perf_counter() - ts)
-                    spec = _spec(case, a.tasks, os.path.join(tmp, f"{case}_p{rep}.parquet"))
+                    spec = _spec(case, a.tasks, os.path.join(tmp, f"{case}_p{rep}.parquet"), a.probe_iter)
                     tp = time.perf_counter()
                     res = run_sweep(spec, scheduler=cluster.scheduler_address, progress=False)
                     par.append(time.perf_counter() - tp)

@@ -34,13 +34,18 @@ RULES: list[Rule] = [
     Rule("cosserat-tracking", "a run that diverged (boundary-value solve failed) has no NRMSE",
          quantity="nrmse", verdict="not reproduced", row="converged=False"),
     Rule("cosserat-tracking",
+         "(3.10) applied literally as a distributed load does not set the strain where it acts "
+         "(the internal force integrates loads from the free end), so it does not give the "
+         "closed loop (3.18) (docs/cosserat_tracking.md)",
+         row="law=literal", verdict="not reproduced"),
+    Rule("cosserat-tracking",
          "analytic feedforward: the reference's exact derivatives differ from the BDF (3.3) "
          "derivatives the time discretization sees, an O((omega dt)^2) error (omega dt = 2.2 for "
          "the hydrogel shear case)", row="feedforward=analytic", verdict="not reproduced"),
     Rule("cosserat-tracking",
-         "the literal (3.10) realization misses the inertial and damping terms the inverse-dynamics "
-         "realization includes (docs/cosserat_tracking.md, 'two realizations')",
-         row="law=literal", verdict="not reproduced"),
+         "analytic feedforward: the reference's exact derivatives differ from the BDF (3.3) ones "
+         "by O((omega dt)^2), small for these slow references; still far below the published value",
+         row="feedforward=analytic", verdict="better"),
     Rule("cosserat-tracking",
          "started at rest in the reference's t = 0 shape with BDF feedforward, the discrete closed "
          "loop is homogeneous and tracks to round-off; the published runs likely started from the "
