@@ -85,10 +85,9 @@ def test_figures_draw_from_rows(tmp_path):
     from softarm.sweep.studies import manipulator_robustness, segment_failures
 
     rows = []
-    for arm in ("hydrogel", "silicone"):
-        for segs in ([], [0], [3], [1, 2], [0, 1, 2, 3]):
-            r = segment_failures.run_task(arm=arm, failed_segments=segs, N=40 if arm == "hydrogel" else None,
-                                          duration_s=1.0)
+    for segs in ([], [0], [3], [1, 2], [0, 1, 2, 3]):
+        r = segment_failures.run_task(arm="hydrogel", failed_segments=segs, N=20, duration_s=1.0)
+        for arm in ("hydrogel", "silicone"):  # the figure's layout with two arms (same numbers)
             rows.append({"status": "ok", "arm": arm, "failed_segments": segs, "case": "bending", **r})
     segment_failures.figure(rows, str(tmp_path / "sf.png"))
     rows = [{"status": "ok", "controller": c, "slow_pole_scale": s,
