@@ -26,7 +26,7 @@ from softarm.report import compare
 def report_dir(tmp_path_factory) -> Path:
     given = os.environ.get("SOFTARM_REPORT_DIR")
     if given and (Path(given) / "report.json").exists():
-        return Path(given)
+        return Path(given).resolve()
     d = tmp_path_factory.mktemp("report")
     p = subprocess.run([sys.executable, "-m", "softarm.cli", "reproduce", "all", "--quick",
                         "--out", str(d), "--no-errata-tests"],

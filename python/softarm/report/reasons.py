@@ -31,6 +31,10 @@ class Rule:
 
 RULES: list[Rule] = [
     # ----- Section 3.1 (docs/cosserat_tracking.md) -----
+    Rule("cosserat-tracking",
+         "the silicone arm of Table 3.1 (literal values, E3; 10x amplitudes) tracks bending below "
+         "1 % but not to round-off; the dissertation prints one value per case, so ours is "
+         "compared with that", row="arm=silicone, case=bending", verdict="better"),
     Rule("cosserat-tracking", "a run that diverged (boundary-value solve failed) has no NRMSE",
          quantity="nrmse", verdict="not reproduced", row="converged=False"),
     Rule("cosserat-tracking",
@@ -51,8 +55,8 @@ RULES: list[Rule] = [
          "loop is homogeneous and tracks to round-off; the published runs likely started from the "
          "straight arm (see the start=straight rows)", row="start=reference", verdict="better"),
     Rule("cosserat-tracking",
-         "from the straight arm the initial error decays by (3.18) with time constant 3.1 s; a "
-         "reference that is zero at t = 0 (u_x, v_z) has no transient and tracks to round-off",
+         "from the straight arm the initial error decays by (3.18); a component whose reference "
+         "is zero at t = 0 (u_x, v_z) starts without error and has no transient",
          row="start=straight", verdict="better"),
     Rule("cosserat-tracking",
          "from the straight arm the NRMSE is the (3.18) transient, whose size depends on the "
