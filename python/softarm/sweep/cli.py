@@ -55,6 +55,9 @@ def main(argv: list[str]) -> int:
     except ValueError as exc:
         print(f"softarm sweep: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # e.g. no scheduler at --scheduler / $SOFTARM_DASK_SCHEDULER
+        print(f"softarm sweep: cannot reach the Dask scheduler: {exc}", file=sys.stderr)
+        return 2
     summary = {"study": spec.study, "output": res.output, "figure": res.figure,
                "tasks": res.n_tasks, "run": res.n_run, "skipped_finished": res.n_skipped,
                "failed": res.n_failed, "workers": res.workers, "wall_time_s": res.wall_time_s}
