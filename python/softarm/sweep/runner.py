@@ -70,7 +70,7 @@ def run_sweep(spec: SweepSpec, *, scheduler: str | None = None, workers: int | N
     todo = [t for t in tasks if t[0] not in done]
     bar = Progress(len(tasks), len(tasks) - len(todo), progress, label=study.name)
     t0 = time.perf_counter()
-    n_workers = 1
+    n_workers = 1 if todo else 0  # serial: this process; nothing to do: no worker
     last_flush = time.monotonic()
     keys = [t[0] for t in tasks]
 
