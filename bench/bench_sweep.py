@@ -12,7 +12,11 @@ file and journal, so the measured time includes persisting every row.
 Fields: ``tasks``, ``workers``, ``serial_s``, ``parallel_s``, ``speedup`` (serial / parallel),
 ``overhead_ms_per_task`` = (workers x parallel_s - sum of the tasks' own wall times) / tasks,
 i.e. worker time per task not spent in the task (scheduling, transfer, journal), and the load
-average before and after (the machine may be shared; rerun on a quiet one).
+average before and after (the machine may be shared; rerun on a quiet one). For the probe
+tasks, ``cores_used_serial`` / ``cores_used_parallel`` = the tasks' CPU seconds / wall seconds:
+how many cores the runs actually got (on a Linux machine with scheduler autogroups, all
+processes of one session share one session's CPU share, so on a busy shared machine the
+parallel run gets no more CPU than the serial one).
 """
 
 from __future__ import annotations
@@ -86,11 +90,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with tempfile.TemporaryDirectory() as tmp:
             for case in a.cases:
-                ser, par, over = [], [], []
+                ser, par, over, cores_s, cores_p = [], [], [], [], []
                 for rep in range(a.repeats):
                     spec = _spec(case, a.tasks, os.path.join(tmp, f"{case}_s{rep}.parquet"), a.probe_iter)
                     ts = time.perf_counter()
-                    run_sweep(spec, serial=True, progress=False)
+                    sres = run_sweep(spec, serial=True, progress=False)
                     ser.append(time.perf_counter() - ts)
                     spec = _spec(case, a.tasks, os.path.join(tmp, f"{case}_p{rep}.parquet"), a.probe_iter)
                     tp = time.perf_counter()
@@ -98,6 +102,9 @@ def main(argv: list[str] | None = None) -> int:
                     par.append(time.perf_counter() - tp)
                     busy = sum(r["wall_time_s"] for r in res.rows)
                     over.append(1e3 * (a.workers * par[-1] - busy) / res.n_tasks)
+                    if "cpu_s" in res.rows[0]:  # cores actually given to the tasks
+                        cores_s.append(sum(r["cpu_s"] for r in sres.rows) / ser[-1])
+                        cores_p.append(sum(r["cpu_s"] for r in res.rows) / par[-1])
                     print(f"[bench_sweep] {case} repeat {rep}: serial {ser[-1]:.2f} s, "
                           f"parallel {par[-1]:.2f} s", file=sys.stderr)
                 s, p = statistics.median(ser), statistics.median(par)
@@ -108,7 +115,9 @@ def main(argv: list[str] | None = None) -> int:
                                 "serial_s_min": min(ser), "parallel_s_min": min(par),
                                 "cluster_startup_s": startup, "bytes_sent_per_task": sent,
                                 "bytes_returned_per_task": back,
-                                "task_wall_s_median": statistics.median(r["wall_time_s"] for r in res.rows)})
+                                "task_wall_s_median": statistics.median(r["wall_time_s"] for r in res.rows),
+                                "cores_used_serial": statistics.median(cores_s) if cores_s else None,
+                                "cores_used_parallel": statistics.median(cores_p) if cores_p else None})
     finally:
         client.close()
         cluster.close()

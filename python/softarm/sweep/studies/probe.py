@@ -18,13 +18,14 @@ def run_task(x: float = 0.0, work_s: float = 0.0, n_iter: int = 0, fail: bool = 
              trace_dir: str | None = None, seed: int | None = None) -> dict:
     """Spin the CPU for ``work_s`` seconds and then ``n_iter`` fixed iterations (small matrix
     products, single-threaded BLAS: a fixed amount of work for speedup measurements), then
-    return ``{"y": x**2, "u": a uniform draw from the task's seed, "iterations": n}``; raise
-    ValueError if ``fail``."""
+    return ``{"y": x**2, "u": a uniform draw from the task's seed, "iterations": n,
+    "cpu_s": CPU time of this process during the task}``; raise ValueError if ``fail``."""
     if work_s < 0:
         raise ValueError(f"work_s must be >= 0 [s], got {work_s}")
     if trace_dir is not None:
         with open(os.path.join(trace_dir, f"x={x!r}.{uuid.uuid4().hex}"), "w") as fh:
             fh.write(str(os.getpid()))
+    cpu0 = time.process_time()
     rng = np.random.default_rng(seed)
     a = rng.standard_normal((40, 40)) / 40
     n = 0
@@ -37,4 +38,5 @@ def run_task(x: float = 0.0, work_s: float = 0.0, n_iter: int = 0, fail: bool = 
         n += 1
     if fail:
         raise ValueError(f"probe asked to fail at x = {x}")
-    return {"y": float(x) ** 2, "u": float(np.random.default_rng(seed).uniform()), "iterations": n}
+    return {"y": float(x) ** 2, "u": float(np.random.default_rng(seed).uniform()), "iterations": n,
+            "cpu_s": time.process_time() - cpu0}
