@@ -108,3 +108,27 @@ def test_a_failing_section_is_recorded_not_raised(tmp_path, monkeypatch):
     assert not (out / "records.json").exists()
     saved, records = sections.load_section("beam-hinf", str(tmp_path))
     assert saved == run and records is None
+
+
+def test_one_section_reruns_alone_and_the_others_stay(tmp_path, monkeypatch):
+    """``--only NAME`` runs that section; the other sections' saved runs and records are kept
+    and appear in the rebuilt report unchanged."""
+    from softarm.report import reproduce_all
+
+    def fake_cmd(name, out, quick):
+        recs = [{"table": "t", "q_mm": 1.0 if name == "beam-hinf" else 2.0, "published_q_mm": 1.0}]
+        return ["python3", "-c", f"print({json.dumps(json.dumps(recs))})"]
+
+    monkeypatch.setattr(sections, "_section_cmd", fake_cmd)
+    assert reproduce_all.main(["--out", str(tmp_path), "--no-errata-tests"]) == 0
+    before = {p.parent.name: p.read_text() for p in tmp_path.glob("sections/*/run.json")}
+    assert set(before) >= {"beam-hinf", "manipulator", "cosserat-tracking"}
+    assert reproduce_all.main(["--out", str(tmp_path), "--only", "beam-hinf",
+                               "--no-errata-tests"]) == 0
+    after = {p.parent.name: p.read_text() for p in tmp_path.glob("sections/*/run.json")}
+    assert after["beam-hinf"] != before["beam-hinf"]                     # rerun (new start time)
+    assert {k: v for k, v in after.items() if k != "beam-hinf"} == \
+        {k: v for k, v in before.items() if k != "beam-hinf"}
+    report = json.loads((tmp_path / "report.json").read_text())
+    verdicts = {c["section"]: c["verdict"] for c in report if c["record"] == "comparison"}
+    assert verdicts["beam-hinf"] == "reproduced" and verdicts["manipulator"] == "not reproduced"
