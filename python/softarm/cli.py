@@ -15,6 +15,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "validate": ("softarm.experiments.validate:main", "check the rod solver against known answers"),
     "sim-devices": ("softarm.hardware.cli:sim_devices_main", "start simulated lab devices"),
     "record": ("softarm.hardware.cli:record_main", "record an experiment from a scenario file"),
+    "sweep": ("softarm.sweep.cli:main", "run a parameter sweep / Monte-Carlo study on Dask"),
 }
 
 REPRODUCE: dict[str, tuple[str, str]] = {
@@ -40,6 +41,7 @@ def _usage() -> str:
     lines.append(f"  {'reproduce <target>':<20s}regenerate a part of the dissertation:")
     for name, (_, text) in REPRODUCE.items():
         lines.append(f"      {name:<18s}{text}")
+    lines.append(f"      {'all':<18s}every section above, then one report (index.html, report.json)")
     lines.append("")
     lines.append("Run 'softarm <command> --help' for the options of a command; "
                  "'softarm --version' prints the version.")
@@ -68,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
             print(_usage())
             return 0 if rest else 2
         target = rest[0]
+        if target == "all":  # every section above, then one report (softarm.report)
+            return _run("softarm.report.reproduce_all:main", rest[1:])
         if target not in REPRODUCE:
             print(f"softarm reproduce: unknown target {target!r}; "
                   f"choose one of {', '.join(REPRODUCE)}", file=sys.stderr)
