@@ -31,11 +31,11 @@ from pathlib import Path
 
 import numpy as np
 import softarm
+from softarm.hardware.drivers.natnet_client import NatNetClient
+from softarm.hardware.drivers.pwm_board import PwmBoard
 from softarm.hardware.faults import CommandOutOfRange
-from softarm.hardware.loop import FixedRateLoop
-from softarm.hardware.natnet import NatNetClient
-from softarm.hardware.pwm_board import PwmBoard
-from softarm.hardware.safety import SafeState, TrackingMonitor
+from softarm.hardware.runtime.loop import FixedRateLoop
+from softarm.hardware.runtime.safety import SafeState, TrackingMonitor
 
 # the simulated devices must import the same softarm as this process
 PKG_ROOT = str(Path(softarm.__file__).resolve().parents[1])
@@ -74,7 +74,7 @@ def run_rate(rate_hz: float, duration_s: float, info: dict, *, realtime: bool, c
     monitor = TrackingMonitor([1, 2], max_lost_frames=10, max_silence_s=0.2)
     logger = None
     if log_path:
-        from softarm.hardware.log import McapLogger, frame_to_message
+        from softarm.hardware.runtime.log import McapLogger, frame_to_message
 
         logger = McapLogger(log_path, flush_interval_s=0.5)
     counters = {"frames": 0, "replies": 0, "tx_skipped": 0}

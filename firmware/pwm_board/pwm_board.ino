@@ -1,8 +1,8 @@
 // softarm PWM / regulator board firmware: Arduino Mega 2560 + PCA9685 (16 heater channels)
 // + 8 digital pressure regulators (12-bit timer PWM set-points, 10-bit ADC read-back).
 //
-// Speaks the board protocol of python/softarm/hardware/board_protocol.py, and behaves like the
-// simulated twin python/softarm/hardware/board_sim.py (keep the two in step):
+// Speaks the board protocol of python/softarm/hardware/wire/board_frames.py, and behaves like the
+// simulated twin python/softarm/hardware/sim/board_sim.py (keep the two in step):
 //
 //   wire frame : COBS( version:u8 | type:u8 | seq:u16 | payload | crc:u16 ) 0x00, little-endian,
 //                crc = CRC-16/XMODEM (avr-libc _crc_xmodem_update) over version..payload.
@@ -26,7 +26,7 @@
 #include <avr/wdt.h>
 #include <util/crc16.h>
 
-// ---- protocol constants (board_protocol.py) ----------------------------------------------------
+// ---- protocol constants (wire/board_frames.py) ---------------------------------------------
 static const uint8_t PROTOCOL_VERSION = 1;
 static const uint16_t FIRMWARE_VERSION = 0x0100;
 static const uint8_t N_PWM = 16;

@@ -13,18 +13,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from softarm.hardware.camera import (
+from softarm.hardware.drivers.camera import (
     Calibration,
     CameraTracker,
     MarkerTracker,
-    SimCamera,
     calibrate_checkerboard,
-    render_checkerboard,
-    render_marker,
 )
-from softarm.hardware.loadcell import G, PhidgetLoadCell, SimLoadCell
-from softarm.hardware.natnet import NatNetClient
-from softarm.hardware.pwm_board import PwmBoard
+from softarm.hardware.drivers.loadcell import G, PhidgetLoadCell
+from softarm.hardware.drivers.natnet_client import NatNetClient
+from softarm.hardware.drivers.pwm_board import PwmBoard
+from softarm.hardware.sim.camera_sim import SimCamera, render_checkerboard, render_marker
+from softarm.hardware.sim.loadcell_sim import SimLoadCell
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -150,9 +149,9 @@ def test_sim_devices_command_serves_board_mocap_camera(sim_devices):
 
 
 def test_sim_devices_streams_a_recorded_log(tmp_path):
-    from softarm.hardware.log import McapLogger, frame_to_message
-    from softarm.hardware.motive_sim import pcc_arm_source, quantize_body
-    from softarm.hardware.natnet import MocapFrame
+    from softarm.hardware.runtime.log import McapLogger, frame_to_message
+    from softarm.hardware.sim.motive_sim import pcc_arm_source, quantize_body
+    from softarm.hardware.wire.natnet_codec import MocapFrame
 
     src = pcc_arm_source(n_segments=2)
     frames = [MocapFrame(k + 1, tuple(quantize_body(b) for b in src(k, k / 240)),

@@ -1,12 +1,12 @@
 """The Arduino sketch cannot be compiled here; check that it states the same protocol constants
-as the Python side (board_protocol.py), so the firmware and its simulated twin stay in step."""
+as the Python side (wire/board_frames.py), so the firmware and its simulated twin stay in step."""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
 
-from softarm.hardware import board_protocol as bp
+from softarm.hardware.wire import board_frames as bp
 
 SKETCH = Path(__file__).resolve().parents[2] / "firmware" / "pwm_board" / "pwm_board.ino"
 
@@ -19,7 +19,7 @@ def _constants() -> dict[str, int]:
     return out
 
 
-def test_sketch_constants_match_board_protocol():
+def test_sketch_constants_match_board_frames():
     c = _constants()
     names = ["PROTOCOL_VERSION", "N_PWM", "MAX_PRESSURE_CHANNELS", "PWM_MAX_COUNT",
              "SETPOINT_MAX_COUNT", "WATCHDOG_MIN_MS", "WATCHDOG_MAX_MS", "HELLO", "SET_OUTPUTS",
@@ -29,7 +29,7 @@ def test_sketch_constants_match_board_protocol():
              "FLAG_WATCHDOG_TRIPPED"]
     assert {n: c.get(n) for n in names} == {n: getattr(bp, n) for n in names}
     # the simulated board defaults to the sketch's regulator count and watchdog period
-    from softarm.hardware.board_sim import SimBoard
+    from softarm.hardware.sim.board_sim import SimBoard
 
     sim = SimBoard()
     assert c["N_PRESSURE"] == sim.n_pressure == 8

@@ -15,8 +15,8 @@ import h5py
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from softarm.hardware.log import McapLogger, convert, read_log, replay
-from softarm.hardware.scenario import parse_scenario, run_scenario
+from softarm.hardware.runtime.log import McapLogger, convert, read_log, replay
+from softarm.hardware.runtime.scenario import parse_scenario, run_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -179,7 +179,7 @@ def test_replay_feeds_a_log_back_through_the_simulated_devices(tmp_path):
 
 
 def test_example_scenario_file_runs(tmp_path):
-    from softarm.hardware.scenario import load_scenario
+    from softarm.hardware.runtime.scenario import load_scenario
 
     s = load_scenario(REPO / "examples" / "scenarios" / "heater_pressure_step.toml")
     assert s.rate_hz == 500 and s.n_chambers == 8 and len(s.heater) == 2
@@ -196,8 +196,8 @@ def test_example_scenario_file_runs(tmp_path):
 
 def test_scenario_against_separately_running_devices(tmp_path):
     """The path a real rig takes: a serial port and a Motive address instead of "sim"."""
-    from softarm.hardware.board_sim import SimBoard
-    from softarm.hardware.motive_sim import MotiveSimServer, pcc_arm_source
+    from softarm.hardware.sim.board_sim import SimBoard
+    from softarm.hardware.sim.motive_sim import MotiveSimServer, pcc_arm_source
 
     with SimBoard() as board, MotiveSimServer(pcc_arm_source(), rate_hz=240.0) as srv:
         data = json.loads(_scenario_file(tmp_path, duration_s=0.5).read_text())

@@ -8,11 +8,11 @@ import time
 import numpy as np
 import pytest
 from softarm.hardware.faults import SerialTimeout, TrackingLost
-from softarm.hardware.log import read_log
-from softarm.hardware.loop import FixedRateLoop
-from softarm.hardware.natnet import MocapFrame, RigidBody
-from softarm.hardware.safety import TrackingMonitor
-from softarm.hardware.scenario import Profile, Scenario, commands_at, parse_scenario, run_scenario
+from softarm.hardware.runtime.log import read_log
+from softarm.hardware.runtime.loop import FixedRateLoop
+from softarm.hardware.wire.natnet_codec import MocapFrame, RigidBody
+from softarm.hardware.runtime.safety import TrackingMonitor
+from softarm.hardware.runtime.scenario import Profile, Scenario, commands_at, parse_scenario, run_scenario
 
 
 def test_loop_runs_on_an_absolute_grid_and_counts_overruns():

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from softarm.hardware import natnet as nn
-from softarm.hardware.motive_sim import MotiveSimServer, pcc_arm_source, quantize_body
+from softarm.hardware.drivers.natnet_client import NatNetClient
+from softarm.hardware.wire import natnet_codec as nn
+from softarm.hardware.sim.motive_sim import MotiveSimServer, pcc_arm_source, quantize_body
 
 
 def _free_udp_port() -> int:
@@ -20,7 +21,7 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def _collect(client: nn.NatNetClient, n: int, timeout_s: float) -> list[tuple[float, nn.MocapFrame]]:
+def _collect(client: NatNetClient, n: int, timeout_s: float) -> list[tuple[float, nn.MocapFrame]]:
     out = []
     deadline = time.monotonic() + timeout_s
     while len(out) < n and time.monotonic() < deadline:
@@ -35,7 +36,7 @@ def client_factory():
     made = []
 
     def make(**kw):
-        c = nn.NatNetClient(**kw)
+        c = NatNetClient(**kw)
         made.append(c)
         return c
 
@@ -48,7 +49,7 @@ def test_full_session_1000_frames_at_240hz(client_factory):
     """Handshake, model definitions, then 1000 frames at 240 Hz with every rigid body intact."""
     src = pcc_arm_source(n_segments=3, lost={2: (500, 520)})
     with MotiveSimServer(src, rate_hz=240.0, n_frames=1000, keep_sent=True) as srv:
-        from softarm.hardware.motive_sim import default_descriptions
+        from softarm.hardware.sim.motive_sim import default_descriptions
         srv.models = default_descriptions(3)
         c = client_factory(command_port=srv.command_port)
         info = c.connect()
@@ -153,7 +154,7 @@ def test_malformed_datagrams_are_dropped_and_counted(client_factory):
 
 def test_connect_timeout_is_clear():
     port = _free_udp_port()
-    c = nn.NatNetClient(command_port=port, timeout_s=0.2, retries=2)
+    c = NatNetClient(command_port=port, timeout_s=0.2, retries=2)
     t0 = time.monotonic()
     with pytest.raises(nn.NatNetTimeout, match=f"127.0.0.1:{port}.*2 attempts"):
         c.connect()
@@ -163,7 +164,7 @@ def test_connect_timeout_is_clear():
 def test_unsupported_version_is_clear():
     with MotiveSimServer(pcc_arm_source(), rate_hz=100.0) as srv:
         srv.version = (2, 9)
-        c = nn.NatNetClient(command_port=srv.command_port)
+        c = NatNetClient(command_port=srv.command_port)
         with pytest.raises(nn.UnsupportedVersion, match="NatNet 2.9 is not supported"):
             c.connect()
 
@@ -237,8 +238,8 @@ def test_41_byte_count_mismatch_is_rejected():
 
 # ---- fuzzing ----------------------------------------------------------------------------------
 
-def _client_for_fuzz() -> nn.NatNetClient:
-    c = nn.NatNetClient()
+def _client_for_fuzz() -> NatNetClient:
+    c = NatNetClient()
     c.version = (4, 1)
     return c
 

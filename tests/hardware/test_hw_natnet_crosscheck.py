@@ -13,8 +13,9 @@ from __future__ import annotations
 import time
 
 import pytest
-from softarm.hardware import natnet as nn
-from softarm.hardware.motive_sim import MotiveSimServer, pcc_arm_source
+from softarm.hardware.drivers.natnet_client import NatNetClient
+from softarm.hardware.wire import natnet_codec as nn
+from softarm.hardware.sim.motive_sim import MotiveSimServer, pcc_arm_source
 
 natnet_ext = pytest.importorskip("natnet", reason="independent client: pip install natnet==0.3.0")
 
@@ -43,7 +44,7 @@ def test_rigid_bodies_decoded_identically_by_natnet_package(version):
     src = pcc_arm_source(n_segments=3, lost={3: (40, 60)})
     with MotiveSimServer(src, rate_hz=480.0, version=version, keep_sent=True,
                          recording=True) as srv:
-        from softarm.hardware.motive_sim import default_descriptions
+        from softarm.hardware.sim.motive_sim import default_descriptions
         srv.models = default_descriptions(3)
         ext_frames, descs = _run_external(srv, 300)
     assert len(ext_frames) >= 300
@@ -81,7 +82,7 @@ def test_rigid_bodies_decoded_identically_by_natnet_package(version):
 def test_our_client_and_natnet_package_agree_on_same_server():
     """Both clients subscribed to one server at once see the same rigid bodies."""
     with MotiveSimServer(pcc_arm_source(n_segments=2), rate_hz=480.0, keep_sent=True) as srv:
-        ours = nn.NatNetClient(command_port=srv.command_port)
+        ours = NatNetClient(command_port=srv.command_port)
         ours.connect()
         try:
             ext_frames, _ = _run_external(srv, 200)

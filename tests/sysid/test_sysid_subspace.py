@@ -131,7 +131,7 @@ def test_continuous_conversion_matches_printed_model(records):
 
 def test_experiment_log_loads_and_resamples(tmp_path, records):
     pytest.importorskip("mcap")
-    from softarm.hardware.log import McapLogger
+    from softarm.hardware.runtime.log import McapLogger
 
     _, u, y, _, _, _ = records
     path = tmp_path / "run.mcap"

@@ -42,19 +42,19 @@ def sim_devices_main(argv: list[str]) -> int:
     info: dict = {}
     with ExitStack() as stack:
         if not args.no_board:
-            from .board_sim import SimBoard
+            from .sim.board_sim import SimBoard
 
             b = stack.enter_context(SimBoard(n_pressure=args.n_pressure,
                                              watchdog_ms=args.watchdog_ms))
             info["board_port"] = b.port
         if not args.no_mocap:
-            from .motive_sim import MotiveSimServer, default_descriptions, pcc_arm_source
+            from .sim.motive_sim import MotiveSimServer, default_descriptions, pcc_arm_source
 
             major, minor = (int(x) for x in args.natnet_version.split(".")[:2])
             source = pcc_arm_source(n_segments=args.bodies)
             n_bodies = args.bodies
             if args.replay:
-                from .log import message_to_frame, read_log
+                from .runtime.log import message_to_frame, read_log
 
                 source = [message_to_frame(m.data)
                           for m in read_log(args.replay).topic("/mocap/frame")]
@@ -79,7 +79,8 @@ def sim_devices_main(argv: list[str]) -> int:
             info.update(natnet_server=args.interface, natnet_command_port=srv.command_port,
                         natnet_version=f"{major}.{minor}", multicast=args.multicast)
         if args.camera:
-            from .camera import Calibration, SimCamera, render_marker
+            from .drivers.camera import Calibration
+            from .sim.camera_sim import SimCamera, render_marker
 
             cal = Calibration(1e-4, 1e-4, (320.0, 240.0))
             cam = stack.enter_context(SimCamera(
@@ -108,10 +109,10 @@ def record_main(argv: list[str]) -> int:
                     help="also convert the log after the run")
     args = ap.parse_args(argv)
 
-    from .board_protocol import ProtocolError
-    from .natnet import NatNetError
-    from .pwm_board import BoardNotFoundError, BoardNotReadyError
-    from .scenario import load_scenario, run_scenario
+    from .drivers.pwm_board import BoardNotFoundError, BoardNotReadyError
+    from .runtime.scenario import load_scenario, run_scenario
+    from .wire.board_frames import ProtocolError
+    from .wire.natnet_codec import NatNetError
 
     def progress(n: int) -> None:
         print(json.dumps({"flushed_messages": n}), flush=True)
@@ -128,7 +129,7 @@ def record_main(argv: list[str]) -> int:
     out = dict(res.summary, log=res.log_path, messages=res.messages,
                fault_message=res.fault_message, safe_state_ok=res.safe_state_ok)
     if args.convert:
-        from .log import convert
+        from .runtime.log import convert
 
         target = res.log_path.rsplit(".", 1)[0] + (".h5" if args.convert == "hdf5" else "")
         out["converted"] = [str(p) for p in convert(res.log_path, target, args.convert)]

@@ -90,14 +90,14 @@ def _series(messages, fields: list[str], topic: str) -> tuple[np.ndarray, np.nda
 
 def load_log(path, input_topic: str, input_fields: list[str], output_topic: str,
              output_fields: list[str], dt_s: float) -> IORecord:
-    """An :class:`IORecord` from a project experiment log (MCAP, :mod:`softarm.hardware.log`).
+    """An :class:`IORecord` from a project experiment log (MCAP, :mod:`softarm.hardware.runtime.log`).
 
     Fields are dotted paths inside the JSON messages (e.g. ``"duty.0"`` for nested dicts). The
     record is resampled on a uniform grid of step ``dt_s`` (s) over the time both topics cover:
     inputs with a zero-order hold (the last command sent, as the board applies it), outputs by
     linear interpolation between measurements.
     """
-    from softarm.hardware.log import read_log
+    from softarm.hardware.runtime.log import read_log
 
     if not dt_s > 0:
         raise ValueError(f"dt_s must be positive, got {dt_s}")

@@ -26,8 +26,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import board_protocol as bp
-from .faults import CommandOutOfRange, SerialTimeout
+from ..wire import board_frames as bp
+from ..faults import CommandOutOfRange, SerialTimeout
 
 if TYPE_CHECKING:
     from typing_extensions import Self

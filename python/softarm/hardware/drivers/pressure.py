@@ -4,7 +4,7 @@ Each fibre-reinforced actuator (FRA) chamber of a segment is fed by one digital 
 drives the chamber pressure p_m to a set-point p_d (dissertation Section 3.3.1). The regulators
 are wired to the PWM board: the Mega writes each set-point as a 12-bit PWM (filtered to the
 regulator's analogue input) and reads the regulator's monitor output with its 10-bit ADC, so the
-set-points and read-backs travel in the board protocol (see board_protocol.SET_OUTPUTS/STATUS).
+set-points and read-backs travel in the board protocol (see wire.board_frames.SET_OUTPUTS/STATUS).
 
 Units: pascals (gauge) everywhere in the API; the driver converts to and from counts using the
 regulator full-scale pressure. The simulated twin is RegulatorModel, first-order dynamics
@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .board_protocol import ADC_MAX_COUNT, SETPOINT_MAX_COUNT
-from .faults import CommandOutOfRange
+from ..wire.board_frames import ADC_MAX_COUNT, SETPOINT_MAX_COUNT
+from ..faults import CommandOutOfRange
 
 #: Default full scale of the regulators (Pa gauge); e.g. a 0-200 kPa proportional regulator.
 DEFAULT_FULL_SCALE_PA = 200e3
@@ -44,53 +44,12 @@ def adc_counts_to_pa(counts, full_scale_pa: float = DEFAULT_FULL_SCALE_PA) -> np
     return np.asarray(counts, dtype=float) * (full_scale_pa / ADC_MAX_COUNT)
 
 
-class RegulatorModel:
-    """Simulated twin of ``n`` regulators with first-order pressure dynamics.
-
-    Parameters
-    ----------
-    n : number of chambers (regulators).
-    tau_s : time constant (s) of ``tau dp/dt = p_d - p``.
-    full_scale_pa : regulator full scale (Pa), maps 4095 set-point counts and 1023 ADC counts.
-    noise_pa : standard deviation (Pa) of read-back noise; 0 for a deterministic twin.
-    """
-
-    def __init__(self, n: int = 8, tau_s: float = 0.12,
-                 full_scale_pa: float = DEFAULT_FULL_SCALE_PA, noise_pa: float = 0.0,
-                 seed: int = 0) -> None:
-        if tau_s <= 0:
-            raise ValueError(f"tau_s must be > 0 s, got {tau_s}")
-        self.n = int(n)
-        self.tau_s = float(tau_s)
-        self.full_scale_pa = float(full_scale_pa)
-        self.noise_pa = float(noise_pa)
-        self.pressure_pa = np.zeros(self.n)
-        self.setpoint_pa = np.zeros(self.n)
-        self._rng = np.random.default_rng(seed)
-
-    def set_counts(self, counts) -> None:
-        """Apply set-points given in 12-bit counts, shape (n,)."""
-        self.setpoint_pa = setpoint_counts_to_pa(np.asarray(counts), self.full_scale_pa)
-
-    def step(self, dt_s: float) -> None:
-        """Advance the chamber pressures by ``dt_s`` seconds (exact solution of the linear ODE)."""
-        a = np.exp(-max(dt_s, 0.0) / self.tau_s)
-        self.pressure_pa = self.setpoint_pa + (self.pressure_pa - self.setpoint_pa) * a
-
-    def adc_counts(self) -> list[int]:
-        """Measured pressures as the firmware reports them (10-bit ADC counts), length n."""
-        p = self.pressure_pa
-        if self.noise_pa > 0:
-            p = p + self._rng.normal(0.0, self.noise_pa, self.n)
-        return [int(c) for c in pa_to_adc_counts(p, self.full_scale_pa)]
-
-
 class PressureRegulators:
     """Host driver for the regulators of an arm, through a PwmBoard.
 
     Parameters
     ----------
-    board : an open softarm.hardware.pwm_board.PwmBoard (real or simulated behind a pty).
+    board : an open softarm.hardware.drivers.pwm_board.PwmBoard (real or simulated behind a pty).
     n_segments : number of segments; chambers are ordered segment-major, 4 per segment.
     full_scale_pa : regulator full scale (Pa gauge).
     max_pa : highest set-point this rig allows (Pa); a larger command raises CommandOutOfRange

@@ -14,8 +14,8 @@ from __future__ import annotations
 import time
 from collections.abc import Iterable
 
-from .faults import SerialTimeout, TrackingLost
-from .natnet import MocapFrame
+from ..faults import SerialTimeout, TrackingLost
+from ..wire.natnet_codec import MocapFrame
 
 
 class TrackingMonitor:

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import natnet as nn
+from ..wire import natnet_codec as nn
 
 if TYPE_CHECKING:
     from typing_extensions import Self

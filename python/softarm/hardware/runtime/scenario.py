@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .board_protocol import N_PWM, RESULT_OUT_OF_RANGE
-from .faults import CommandOutOfRange
+from ..wire.board_frames import N_PWM, RESULT_OUT_OF_RANGE
+from ..faults import CommandOutOfRange
 
 
 @dataclass
@@ -217,14 +217,15 @@ def run_scenario(s: Scenario, *, out: str | os.PathLike | None = None,
     """
     from contextlib import ExitStack
 
-    from .board_sim import SimBoard
-    from .loadcell import PhidgetLoadCell, SimLoadCell
+    from ..drivers.loadcell import PhidgetLoadCell
+    from ..drivers.natnet_client import NatNetClient
+    from ..drivers.pressure import PressureRegulators
+    from ..drivers.pwm_board import PwmBoard
+    from ..sim.board_sim import SimBoard
+    from ..sim.loadcell_sim import SimLoadCell
+    from ..sim.motive_sim import MotiveSimServer, pcc_arm_source
     from .log import McapLogger, frame_to_message
     from .loop import FixedRateLoop
-    from .motive_sim import MotiveSimServer, pcc_arm_source
-    from .natnet import NatNetClient
-    from .pressure import PressureRegulators
-    from .pwm_board import PwmBoard
     from .safety import SafeState, TrackingMonitor
 
     duration = s.duration_s if duration_s is None else float(duration_s)

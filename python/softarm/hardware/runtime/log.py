@@ -71,7 +71,7 @@ class McapLogger:
         comp = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4}[compression]
         # chunk_size huge: we decide when a chunk ends (size or age), not the library.
         self._w = Writer(self._file, chunk_size=1 << 40, compression=comp)
-        self._w.start(profile=LOG_PROFILE, library="softarm.hardware.log")
+        self._w.start(profile=LOG_PROFILE, library="softarm.hardware.runtime.log")
         if metadata:
             self._w.add_metadata("experiment", {k: str(v) for k, v in metadata.items()})
         self.flush_bytes = int(flush_bytes)
@@ -305,7 +305,7 @@ def frame_to_message(frame) -> dict:
 
 def message_to_frame(d: dict):
     """Inverse of frame_to_message."""
-    from .natnet import MocapFrame, RigidBody
+    from ..wire.natnet_codec import MocapFrame, RigidBody
 
     bodies = tuple(RigidBody(int(i), tuple(p), tuple(q), float(e), bool(v))
                    for i, p, q, e, v in zip(d["ids"], d["position_m"], d["orientation_wxyz"],
@@ -339,10 +339,10 @@ def replay(path: str | os.PathLike, *, mocap_rate_hz: float | None = None,
     sent by a PwmBoard driver to a simulated board on a pseudo-terminal, in order. The result
     says whether the frames came back identical and what state the board ended in.
     """
-    from .board_sim import SimBoard
-    from .motive_sim import MotiveSimServer
-    from .natnet import NatNetClient
-    from .pwm_board import PwmBoard
+    from ..drivers.natnet_client import NatNetClient
+    from ..drivers.pwm_board import PwmBoard
+    from ..sim.board_sim import SimBoard
+    from ..sim.motive_sim import MotiveSimServer
 
     log = read_log(path)
     frames = [message_to_frame(m.data) for m in log.topic("/mocap/frame")]

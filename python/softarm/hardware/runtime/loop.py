@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .faults import Fault
+from ..faults import Fault
 
 Step = Callable[[int, float], None]
 

@@ -3,7 +3,7 @@
 The twin implements exactly what firmware/pwm_board/pwm_board.ino implements: COBS + CRC-16
 framing, sequence-number ordering, READY after reset and on HELLO, a watchdog that switches every
 output off when no valid frame arrived within its period, and regulator read-back (first-order
-dynamics from pressure.RegulatorModel). The host talks to it through ``PwmBoard(sim.port)``, the
+dynamics from sim.regulator.RegulatorModel). The host talks to it through ``PwmBoard(sim.port)``, the
 same pyserial driver as for the real Mega; nothing bypasses the driver.
 
 Faults can be injected per frame (FaultPlan): drop, corrupt or reorder a given host->board or
@@ -23,8 +23,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import board_protocol as bp
-from .pressure import RegulatorModel
+from ..wire import board_frames as bp
+from .regulator import RegulatorModel
 
 if TYPE_CHECKING:
     from typing_extensions import Self

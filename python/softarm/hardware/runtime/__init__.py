@@ -1,0 +1,1 @@
+"""Experiment runtime: the fixed-rate loop, fault monitors and safe state, MCAP log, scenarios."""
