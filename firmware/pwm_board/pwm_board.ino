@@ -4,22 +4,28 @@
 // Speaks the board protocol of python/softarm/hardware/wire/board_frames.py, and behaves like the
 // simulated twin python/softarm/hardware/sim/board_sim.py (keep the two in step):
 //
-//   wire frame : COBS( version:u8 | type:u8 | seq:u16 | payload | crc:u16 ) 0x00, little-endian,
+//   wire frame : 0x00 COBS( version:u8 | type:u8 | seq:u16 | payload | crc:u16 ) 0x00, LE,
 //                crc = CRC-16/XMODEM (avr-libc _crc_xmodem_update) over version..payload.
 //   host->board: HELLO, SET_OUTPUTS, GET_STATUS, ALL_OFF, SET_WATCHDOG
 //   board->host: READY (after reset and on HELLO), STATUS (answers every command), WATCHDOG
 //
 // Safety:
-//   * software watchdog: when no valid frame arrived for watchdog_ms (default 150 ms) every
-//     heater is switched fully off (PCA9685 setPWM(ch, 0, 4096)) and every regulator vented;
-//   * AVR hardware watchdog (250 ms): a hung sketch resets, and setup() starts with all off;
+//   * software watchdog: when no new set-point (an applied SET_OUTPUTS) arrived for watchdog_ms
+//     (default 150 ms, again after every reset) every heater is switched fully off (PCA9685
+//     setPWM(ch, 0, 4096)) and every regulator vented. GET_STATUS, HELLO, stale, refused or
+//     unknown commands do not feed it: a host that only polls must not keep the heaters on;
+//   * AVR hardware watchdog (250 ms): a hung sketch resets, and setup() starts with all off.
+//     setup() clears WDRF in MCUSR before wdt_disable(): while WDRF is set the hardware keeps
+//     WDE on, so after a watchdog reset the board would reset again and again in setup();
 //   * PCA9685 /OE is driven by OE_PIN with an external pull-up, so while the Mega is in reset
 //     (pins high impedance) the outputs are disabled;
 //   * a SET_OUTPUTS with an impossible value is refused and switches everything off.
 //
-// Timing: at 1 Mbaud a 45-byte SET_OUTPUTS frame takes 0.45 ms on the wire. Only changed heater
-// channels are written over I2C (400 kHz, ~0.1 ms per channel), so a full 16-channel update
-// takes ~1.7 ms; the host loop rate for heater changes on every channel should stay <= 500 Hz.
+// Timing: at 1 Mbaud a 55-byte SET_OUTPUTS frame takes 0.55 ms on the wire. Only changed heater
+// channels are written over I2C (400 kHz, about 126 us per channel measured), so an update of all
+// 16 channels keeps the main loop busy about 2.2 ms with the frame overhead: more than the 2 ms
+// period of a 500 Hz host. The host computes this budget (board_frames.board_busy_us) from the
+// scenario's profiles in its pre-flight and refuses a rate the board cannot keep.
 
 #include <Arduino.h>
 #include <Wire.h>
@@ -36,6 +42,7 @@ static const uint16_t PWM_MAX_COUNT = 4095;
 static const uint16_t SETPOINT_MAX_COUNT = 4095;
 static const uint16_t WATCHDOG_MIN_MS = 50;
 static const uint16_t WATCHDOG_MAX_MS = 2000;
+static const uint16_t WATCHDOG_DEFAULT_MS = 150;
 
 enum : uint8_t {
   HELLO = 0x01, SET_OUTPUTS = 0x02, GET_STATUS = 0x03, ALL_OFF = 0x04, SET_WATCHDOG = 0x05,
@@ -114,7 +121,7 @@ static bool have_seq = false;
 static uint16_t last_seq = 0;
 static uint16_t rx_bad = 0;
 static uint16_t rx_stale = 0;
-static uint16_t watchdog_ms = 150;
+static uint16_t watchdog_ms = WATCHDOG_DEFAULT_MS;  // default again after every reset
 static uint32_t last_valid_ms = 0;
 static uint8_t adc_next = 0;
 
@@ -149,6 +156,8 @@ static int cobsDecode(const uint8_t *in, uint8_t n, uint8_t *out, uint8_t cap) {
 }
 
 static void sendFrame(uint8_t type, uint16_t seq, const uint8_t *payload, uint8_t n) {
+  // leading delimiter: ends any line noise before it, so this frame is not lost with the noise
+  Serial.write((uint8_t)0);
   uint8_t raw[MAX_FRAME];
   uint8_t len = 0;
   raw[len++] = PROTOCOL_VERSION;
@@ -256,6 +265,7 @@ static void handleSetOutputs(uint16_t seq, const uint8_t *p, uint8_t n) {
   }
   outputs_off = !any;
   watchdog_latched = false;
+  last_valid_ms = millis();  // only an applied new set-point feeds the watchdog
   sendStatus(seq, RESULT_OK);
 }
 
@@ -266,12 +276,10 @@ static void handleFrame(const uint8_t *raw, uint8_t n) {
   uint8_t plen = n - 6;
   if (type == HELLO) {  // answered in any version: READY tells the host ours
     have_seq = false;    // a new host session: its sequence numbers begin afresh
-    last_valid_ms = millis();
-    sendReady(seq);
+    sendReady(seq);      // (does not feed the watchdog)
     return;
   }
   if (version != PROTOCOL_VERSION) { sendStatus(seq, RESULT_BAD_VERSION); return; }
-  last_valid_ms = millis();  // any valid frame feeds the watchdog
   switch (type) {
     case GET_STATUS: sendStatus(seq, RESULT_OK); break;
     case ALL_OFF: allOff(); sendStatus(seq, RESULT_OK); break;  // obeyed whatever its seq
@@ -331,6 +339,9 @@ static void setupSetpointTimers() {
 }
 
 void setup() {
+  // WDRF set (after a watchdog reset) forces WDE on: clear it first, or wdt_disable() fails and
+  // the board keeps resetting.
+  MCUSR &= ~_BV(WDRF);
   wdt_disable();
   pinMode(OE_PIN, OUTPUT);
   digitalWrite(OE_PIN, HIGH);          // outputs disabled until the PCA9685 is known off

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from softarm.hardware.faults import SerialTimeout, TrackingLost
+from softarm.hardware.faults import MocapStale, SerialTimeout, TrackingLost
 from softarm.hardware.runtime.log import read_log
 from softarm.hardware.runtime.loop import FixedRateLoop
 from softarm.hardware.wire.natnet_codec import MocapFrame, RigidBody
@@ -112,7 +112,7 @@ def test_tracking_monitor_counts_consecutive_lost_frames():
     m.update([_frame(1), _frame(2, valid2=False), _frame(3, valid2=False), _frame(4, valid2=False)],
              now_s=0.0)
     m.update([_frame(5)], now_s=0.0)                  # valid again: counter reset
-    m.update([_frame(6, with2=False)] * 3, now_s=0.0)  # missing counts as lost
+    m.update([_frame(k, with2=False) for k in (6, 7, 8)], now_s=0.0)  # missing counts as lost
     with pytest.raises(TrackingLost, match="rigid body 2 untracked for 4 frames"):
         m.update([_frame(9, valid2=False)], now_s=0.0)
 
@@ -121,8 +121,32 @@ def test_tracking_monitor_detects_a_silent_stream():
     m = TrackingMonitor([1], max_lost_frames=3, max_silence_s=0.1)
     m.update([_frame(1)], now_s=5.0)
     m.update([], now_s=5.05)
-    with pytest.raises(TrackingLost, match="no motion-capture frame"):
+    with pytest.raises(TrackingLost, match="no new motion-capture frame"):
         m.update([], now_s=5.2)
+
+
+def test_tracking_monitor_faults_when_no_frame_ever_arrives():
+    # The old monitor started its silence clock at the first frame, so a stream that never
+    # started was never a fault.
+    m = TrackingMonitor([1], max_lost_frames=3, max_silence_s=0.1)
+    m.update([], now_s=5.0)
+    m.update([], now_s=5.09)
+    with pytest.raises(MocapStale, match="no motion-capture frame arrived"):
+        m.update([], now_s=5.11)
+
+
+def test_tracking_monitor_faults_on_a_frozen_frame_number():
+    m = TrackingMonitor([1], max_lost_frames=3, max_silence_s=0.1)
+    m.update([_frame(7)], now_s=0.0)
+    for t in (0.02, 0.04, 0.06, 0.08, 0.1):       # Motive re-sends frame 7, valid and all
+        m.update([_frame(7)], now_s=t)
+    assert m.repeated_frames == 5
+    with pytest.raises(MocapStale, match="frame number frozen at 7"):
+        m.update([_frame(7)], now_s=0.12)
+    # a stream that advances is fine however often a frame repeats in between
+    m2 = TrackingMonitor([1], max_lost_frames=3, max_silence_s=0.1)
+    for k in range(50):
+        m2.update([_frame(k // 2)], now_s=0.02 * k)
 
 
 # ---- scenario profiles -----------------------------------------------------------------------------

@@ -21,6 +21,17 @@ fractions in [0, 1]); drivers convert to the device's units at the edge. Quatern
 
 from __future__ import annotations
 
-from .faults import CommandOutOfRange, Fault, SerialTimeout, TrackingLost
+from .faults import (
+    BoardDisconnected,
+    BoardReset,
+    CommandOutOfRange,
+    Fault,
+    MocapStale,
+    ProtocolFault,
+    SerialTimeout,
+    Stopped,
+    TrackingLost,
+)
 
-__all__ = ["CommandOutOfRange", "Fault", "SerialTimeout", "TrackingLost"]
+__all__ = ["BoardDisconnected", "BoardReset", "CommandOutOfRange", "Fault", "MocapStale",
+           "ProtocolFault", "SerialTimeout", "Stopped", "TrackingLost"]

@@ -88,6 +88,9 @@ class NatNetClient:
         caller (e.g. a real-time loop) calls poll() every cycle, which reads what has arrived
         without blocking and sends keep-alives. A second Python thread in a real-time process
         would hold the GIL at the moment the loop wakes up, so the fixed-rate loop uses False.
+    poll_time_limit_s : the most time (s) one poll() spends receiving and decoding; what is
+        left stays queued in the socket for the next poll. A 2400-marker frame takes ms to
+        decode in Python, so without a limit a backlog of them blocks the loop for seconds.
     """
 
     def __init__(self, server_address: str = "127.0.0.1", *, local_interface: str = "127.0.0.1",
@@ -95,7 +98,7 @@ class NatNetClient:
                  multicast: bool = False, multicast_group: str = DEFAULT_MULTICAST_GROUP,
                  timeout_s: float = 0.5, retries: int = 3, keepalive_interval_s: float = 1.0,
                  length_scale: float = 1.0, queue_size: int = 4096,
-                 background: bool = True) -> None:
+                 background: bool = True, poll_time_limit_s: float = 0.0005) -> None:
         self.server_address = server_address
         self.background = bool(background)
         self.local_interface = local_interface
@@ -107,6 +110,9 @@ class NatNetClient:
         self.retries = int(retries)
         self.keepalive_interval_s = float(keepalive_interval_s)
         self.length_scale = float(length_scale)
+        if not poll_time_limit_s > 0:
+            raise ValueError(f"poll_time_limit_s must be > 0 s, got {poll_time_limit_s}")
+        self.poll_time_limit_s = float(poll_time_limit_s)
         self.stats = ClientStats()
         self.server_info: ServerInfo | None = None
         self.version: tuple[int, int] | None = None
@@ -259,10 +265,14 @@ class NatNetClient:
         else:
             self._pump(min(timeout_s, 0.05))
 
-    def poll(self) -> int:
+    def poll(self, time_limit_s: float | None = None) -> int:
         """Receive what has arrived, without blocking, and send a keep-alive when due.
-        Returns the number of datagrams handled. Only for ``background=False``."""
-        n = self._pump(0.0)
+
+        Spends at most about ``time_limit_s`` (default ``poll_time_limit_s``) plus the decoding
+        of one datagram; later datagrams wait in the socket for the next call. Returns the
+        number of datagrams handled. Only for ``background=False``."""
+        limit = self.poll_time_limit_s if time_limit_s is None else float(time_limit_s)
+        n = self._pump(0.0, limit)
         self._maybe_keepalive()
         return n
 
@@ -278,16 +288,18 @@ class NatNetClient:
         return out
 
     # ---- receiver thread ------------------------------------------------------------------
-    def _pump(self, timeout_s: float) -> int:
-        """Wait up to ``timeout_s`` for datagrams and handle all that are queued."""
+    def _pump(self, timeout_s: float, budget_s: float | None = None) -> int:
+        """Wait up to ``timeout_s`` for datagrams and handle those queued, for at most
+        ``budget_s`` of decoding (None: up to 256 per socket)."""
         socks = [x for x in (self._cmd, self._data) if x is not None]
         try:
             ready, _, _ = select.select(socks, [], [], timeout_s)
         except (OSError, ValueError):
             return 0
+        stop = None if budget_s is None else time.perf_counter() + budget_s
         n = 0
         for sock in ready:
-            # read everything queued, bounded so one busy socket cannot starve the caller
+            # read what is queued, bounded so one busy socket cannot starve the caller
             for _ in range(256):
                 try:
                     data = sock.recv(65536, socket.MSG_DONTWAIT)
@@ -297,6 +309,8 @@ class NatNetClient:
                     return n
                 self._on_packet(data)
                 n += 1
+                if stop is not None and time.perf_counter() >= stop:
+                    return n
         return n
 
     def _maybe_keepalive(self) -> None:

@@ -15,10 +15,15 @@ Two ways to talk to the board:
   unanswered command is older than ``reply_timeout_s``. The loop never blocks on the board.
 
 Malformed or stale frames from the board are dropped and counted in ``stats``, never raised.
+Once the board is open, what cannot be survived is a Fault, so the loop goes to its safe state:
+a READY with seq 0 (the board reset: BoardReset; the driver then refuses to switch outputs on
+again until reopened), a frame of another protocol version (ProtocolFault), and a failing serial
+link (cable pulled, port gone: BoardDisconnected).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from dataclasses import dataclass
@@ -26,8 +31,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..faults import (
+    BoardDisconnected,
+    BoardReset,
+    CommandOutOfRange,
+    ProtocolFault,
+    SerialTimeout,
+)
 from ..wire import board_frames as bp
-from ..faults import CommandOutOfRange, SerialTimeout
 
 if TYPE_CHECKING:
     from typing_extensions import Self
@@ -52,6 +63,7 @@ class BoardStats:
     watchdog_events: int = 0
     rejected: int = 0
     tx_skipped: int = 0  # pipelined commands not sent because the line was still busy
+    hello_answers: int = 0  # late READY answers to our own HELLOs (harmless)
 
 
 def duty_to_counts(duty) -> np.ndarray:
@@ -105,6 +117,8 @@ class PwmBoard:
         self._prs = np.zeros(0, dtype=np.int64)
         self._fd: int | None = None     # non-blocking descriptor for pipelined writes
         self._txbuf = b""               # unwritten tail of a partially written frame
+        self._hello_seqs: set[int] = set()
+        self.reset_detected = False     # a READY with seq 0 came after open(): outputs stay off
 
     # ---- connection ----------------------------------------------------------------------
     def open(self) -> Self:
@@ -147,7 +161,7 @@ class PwmBoard:
                     f"no READY from the board on {self.port!r} within {self.ready_timeout_s} s "
                     f"(wrong port, wrong baud rate {self.baudrate}, or firmware not flashed?)")
             if now >= next_hello:
-                self._write(bp.HELLO, b"")
+                self._hello_seqs.add(self._write(bp.HELLO, b""))
                 next_hello = now + self.hello_interval_s
             for f in self._read_frames(min(0.02, self.ready_timeout_s)):
                 if f.type == bp.READY or f.version != bp.PROTOCOL_VERSION:
@@ -186,8 +200,20 @@ class PwmBoard:
 
     # ---- low level -------------------------------------------------------------------------
     def _next_seq(self) -> int:
-        self._seq = (self._seq + 1) & 0xFFFF
+        # seq 0 is never used by the host: a READY with seq 0 is the board's boot message
+        self._seq = (self._seq % 0xFFFF) + 1
         return self._seq
+
+    @contextlib.contextmanager
+    def _link(self):
+        """Turn a failing serial link into a Fault (pyserial's SerialException is an OSError)."""
+        if self._ser is None:
+            raise BoardDisconnected(f"board on {self.port!r} is not open")
+        try:
+            yield
+        except OSError as e:
+            raise BoardDisconnected(f"serial link to the board on {self.port!r} failed: "
+                                    f"{type(e).__name__}: {e} (cable pulled?)") from e
 
     def _write(self, msg_type: int, payload: bytes) -> int:
         seq = self._next_seq()
@@ -222,9 +248,16 @@ class PwmBoard:
 
     def _handle(self, f: bp.Frame) -> bp.StatusReport | None:
         if f.version != bp.PROTOCOL_VERSION:
-            raise bp.ProtocolVersionError(
-                f"board sent a frame of protocol version {f.version}, expected "
-                f"{bp.PROTOCOL_VERSION}")
+            raise ProtocolFault(
+                f"board on {self.port!r} sent a frame of protocol version {f.version} during "
+                f"the run, expected {bp.PROTOCOL_VERSION}")
+        if f.type == bp.READY:
+            if f.seq in self._hello_seqs:  # a late answer to one of our HELLOs
+                self.stats.hello_answers += 1
+                return None
+            self.reset_detected = True
+            raise BoardReset(f"board on {self.port!r} reset during the run (READY seq "
+                             f"{f.seq}); its outputs are off and stay off")
         if f.type == bp.WATCHDOG:
             self.stats.watchdog_events += 1
             return None
@@ -236,8 +269,8 @@ class PwmBoard:
             self.decoder.stats.length_errors += 1
             return None
         if st.result == bp.RESULT_BAD_VERSION:
-            raise bp.ProtocolVersionError(
-                f"board rejected our protocol version {bp.PROTOCOL_VERSION}")
+            raise ProtocolFault(f"board on {self.port!r} rejected our protocol version "
+                                f"{bp.PROTOCOL_VERSION}")
         if st.ack_seq not in self._pending:
             self.stats.stale_replies += 1
             return None
@@ -296,9 +329,12 @@ class PwmBoard:
         Returns the seq, or None if the line was busy and the command was skipped (counted in
         stats.tx_skipped; the next cycle sends the newer state).
         """
+        self._refuse_after_reset()
         payload = self._payload(pwm_duty, pressure_counts)
         seq = self._next_seq()
-        if not self._write_nowait(bp.encode_frame(bp.SET_OUTPUTS, seq, payload)):
+        with self._link():
+            written = self._write_nowait(bp.encode_frame(bp.SET_OUTPUTS, seq, payload))
+        if not written:
             self.stats.tx_skipped += 1
             return None
         self.stats.sent += 1
@@ -308,13 +344,19 @@ class PwmBoard:
     def poll(self) -> list[bp.StatusReport]:
         """Collect the STATUS replies that have arrived (non-blocking)."""
         out = []
-        n = self._ser.in_waiting
-        if n:
-            for f in self.decoder.feed(self._ser.read(n)):
-                st = self._handle(f)
-                if st is not None:
-                    out.append(st)
+        with self._link():
+            n = self._ser.in_waiting
+            data = self._ser.read(n) if n else b""
+        for f in self.decoder.feed(data):
+            st = self._handle(f)
+            if st is not None:
+                out.append(st)
         return out
+
+    def _refuse_after_reset(self) -> None:
+        if self.reset_detected:
+            raise BoardReset(f"board on {self.port!r} reset during the run; not switching its "
+                             f"outputs on again (reopen the board to start a new session)")
 
     def check_timeout(self) -> None:
         """Raise SerialTimeout if a command has waited longer than reply_timeout_s."""
@@ -326,6 +368,10 @@ class PwmBoard:
                                     f"(limit {self.reply_timeout_s * 1e3:.1f} ms)")
 
     def _transact(self, msg_type: int, payload: bytes) -> bp.StatusReport:
+        with self._link():
+            return self._transact_once(msg_type, payload)
+
+    def _transact_once(self, msg_type: int, payload: bytes) -> bp.StatusReport:
         for attempt in range(self.retries):
             if attempt:
                 self.stats.retries += 1
@@ -354,6 +400,7 @@ class PwmBoard:
         Returns the StatusReport (pressure read-back in ADC counts). Raises CommandOutOfRange if
         the board rejected the values, SerialTimeout if it stayed silent.
         """
+        self._refuse_after_reset()
         st = self._transact(bp.SET_OUTPUTS, self._payload(pwm_duty, pressure_counts))
         if st.result == bp.RESULT_OUT_OF_RANGE:
             raise CommandOutOfRange("board rejected the command as out of range")

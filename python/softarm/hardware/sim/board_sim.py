@@ -2,7 +2,9 @@
 
 The twin implements exactly what firmware/pwm_board/pwm_board.ino implements: COBS + CRC-16
 framing, sequence-number ordering, READY after reset and on HELLO, a watchdog that switches every
-output off when no valid frame arrived within its period, and regulator read-back (first-order
+output off when no new set-point was applied within its period (back to the firmware default
+after a reset), the I2C time of each changed heater channel before the reply goes out (so a host
+that sends faster than the board can work sees it fall behind), and regulator read-back (first-order
 dynamics from sim.regulator.RegulatorModel). The host talks to it through ``PwmBoard(sim.port)``, the
 same pyserial driver as for the real Mega; nothing bypasses the driver.
 
@@ -18,6 +20,7 @@ import select
 import threading
 import time
 import tty
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -97,13 +100,22 @@ class SimBoard:
     Parameters
     ----------
     n_pressure : number of regulator channels (8 = 2 segments x 4 chambers).
-    watchdog_ms : firmware watchdog period (ms); every output goes off when no valid frame
-        arrived for that long.
+    watchdog_ms : the firmware's default watchdog period (ms), in force after every reset; every
+        output goes off when no new set-point was applied for that long. SET_WATCHDOG changes
+        it until the next reset, as on the Mega.
     version : protocol version the simulated firmware speaks (change it to test the host's
         version check).
     boot_delay_s : time from a reset to the READY message (the real Mega's bootloader needs ~1.5 s).
     faults : FaultPlan of frames to drop / corrupt / reorder.
     regulator : the pressure twin; default RegulatorModel(n_pressure).
+    i2c_us_per_channel : I2C time (us) per changed heater channel before STATUS is sent
+        (bp.I2C_US_PER_CHANNEL on the Mega; 0 for an infinitely fast board).
+    clock : the board's clock (s); time.monotonic, or a twin's virtual clock. The watchdog, boot
+        delay and regulator dynamics run on it.
+    integrate_regulator : step the regulator model in the board thread (False when a twin
+        integrates device dynamics together with its arm).
+    on_set_point : called with the seq of every applied SET_OUTPUTS (from the board thread,
+        outside the board lock); the closed-loop twin paces its virtual clock with it.
 
     Use as a context manager, or call start() / stop(). ``port`` is the path to open with PwmBoard.
     """
@@ -111,7 +123,10 @@ class SimBoard:
     def __init__(self, *, n_pressure: int = 8, watchdog_ms: int = 150,
                  version: int = bp.PROTOCOL_VERSION, firmware: int = 0x0100,
                  boot_delay_s: float = 0.0, faults: FaultPlan | None = None,
-                 regulator: RegulatorModel | None = None, tick_s: float = 0.002) -> None:
+                 regulator: RegulatorModel | None = None, tick_s: float = 0.002,
+                 i2c_us_per_channel: float = bp.I2C_US_PER_CHANNEL,
+                 clock: Callable[[], float] = time.monotonic, integrate_regulator: bool = True,
+                 on_set_point: Callable[[int], None] | None = None) -> None:
         if not bp.WATCHDOG_MIN_MS <= watchdog_ms <= bp.WATCHDOG_MAX_MS:
             raise ValueError(f"watchdog_ms must be in [{bp.WATCHDOG_MIN_MS}, "
                              f"{bp.WATCHDOG_MAX_MS}], got {watchdog_ms}")
@@ -125,7 +140,15 @@ class SimBoard:
         self.rx_tamper = _Tamper(plan.rx_drop, plan.rx_corrupt, plan.rx_reorder)
         self.tx_tamper = _Tamper(plan.tx_drop, plan.tx_corrupt, plan.tx_reorder)
         self._lock = threading.RLock()
+        self.default_watchdog_ms = int(watchdog_ms)
         self._watchdog_ms = int(watchdog_ms)
+        self.i2c_us_per_channel = float(i2c_us_per_channel)
+        self.clock = clock
+        self.integrate_regulator = bool(integrate_regulator)
+        self.on_set_point = on_set_point
+        self._busy_until = 0.0                        # monotonic s: main loop still on I2C
+        self._deferred: list[tuple[float, bytes]] = []  # (due, wire bytes) of held replies
+        self._applied_seqs: list[int] = []
         self._master: int | None = None
         self._slave: int | None = None
         self._thread: threading.Thread | None = None
@@ -153,8 +176,10 @@ class SimBoard:
         self.watchdog_latched = False
         self.last_seq: int | None = None
         self.rx_stale = 0
-        self._last_valid = time.monotonic()
-        self._ready_due = time.monotonic() + self.boot_delay_s
+        # a reset reloads the sketch: its watchdog period is the compiled default again
+        self._watchdog_ms = self.default_watchdog_ms
+        self._last_valid = self.clock()
+        self._ready_due = self.clock() + self.boot_delay_s
 
     def snapshot(self) -> dict:
         """A copy of the board's state: pwm counts, set-points, flags and counters."""
@@ -173,6 +198,19 @@ class SimBoard:
         with self._lock:
             self.resets += 1
             self._boot()
+
+    @property
+    def watchdog_ms(self) -> int:
+        """The watchdog period in force (ms)."""
+        return self._watchdog_ms
+
+    def unplug(self) -> None:
+        """Pull the cable: close the board's end of the pseudo-terminal for good. The host's
+        next read or write fails (EIO), as when a USB serial adapter disappears."""
+        with self._lock:
+            fd, self._master = self._master, None
+        if fd is not None:
+            os.close(fd)
 
     def set_muted(self, muted: bool) -> None:
         """Mute the board as if its cable were unplugged: it neither receives nor answers."""
@@ -233,16 +271,30 @@ class SimBoard:
 
     # ---- firmware main loop ----------------------------------------------------------------
     def _run(self) -> None:
-        last = time.monotonic()
+        last = self.clock()
         while not self._stop.is_set():
             if self._stalled:
                 time.sleep(self.tick_s)
                 with self._lock:
-                    self._watchdog(time.monotonic())
+                    self._watchdog(self.clock())
                 continue
+            if self._master is None:  # unplugged
+                return
+            wall = time.monotonic()
+            if self._deferred or wall < self._busy_until:
+                # the main loop is still writing I2C: bytes wait in the UART buffer
+                with self._lock:
+                    self._flush_deferred(wall)
+                    self._watchdog(self.clock())
+                wait = max(0.0, min(self._busy_until - wall, self.tick_s))
+                if self._deferred:
+                    wait = min(wait, max(0.0, self._deferred[0][0] - wall))
+                time.sleep(wait)
+                if wall < self._busy_until:
+                    continue
             try:
                 r, _, _ = select.select([self._master], [], [], self.tick_s)
-            except (OSError, ValueError):
+            except (OSError, ValueError, TypeError):
                 return
             data = b""
             if r:
@@ -256,9 +308,10 @@ class SimBoard:
                         data = b""
                     else:
                         return
-            now = time.monotonic()
+            now = self.clock()
             with self._lock:
-                self.regulator.step(now - last)
+                if self.integrate_regulator:
+                    self.regulator.step(now - last)
                 last = now
                 if self._ready_due is not None and now >= self._ready_due:
                     self._ready_due = None
@@ -266,6 +319,15 @@ class SimBoard:
                 if data and not self._muted:
                     self._receive(data)
                 self._watchdog(now)
+                applied, self._applied_seqs = self._applied_seqs, []
+            if self.on_set_point is not None:
+                for seq in applied:
+                    self.on_set_point(seq)
+
+    def _flush_deferred(self, wall: float) -> None:
+        while self._deferred and self._deferred[0][0] <= wall:
+            _, out = self._deferred.pop(0)
+            self._write(out)
 
     def _ready_payload(self) -> bytes:
         return bp.pack_ready(bp.ReadyInfo(self.version, bp.N_PWM, self.n_pressure,
@@ -286,23 +348,23 @@ class SimBoard:
             block = bytes(self._rxbuf)
             self._rxbuf.clear()
             start = idx + 1
+            if not block:  # the empty block between a frame's leading and trailing delimiter
+                continue
             for b in self.rx_tamper(block):
                 for frame in self.decoder.feed(b + b"\x00"):
                     self._handle(frame)
 
     def _handle(self, f: bp.Frame) -> None:
-        now = time.monotonic()
         if f.type == bp.HELLO:
             # HELLO is answered whatever its version: READY tells the host which version we
             # speak. It also starts a new host session, whose sequence numbers begin afresh.
+            # It does not feed the watchdog: only a new set-point does.
             self.last_seq = None
-            self._last_valid = now
             self._send(bp.READY, f.seq, self._ready_payload())
             return
         if f.version != self.version:
             self._status(f.seq, bp.RESULT_BAD_VERSION)
             return
-        self._last_valid = now  # any valid frame feeds the watchdog
         t = f.type
         if t == bp.GET_STATUS:
             self._status(f.seq, bp.RESULT_OK)
@@ -345,13 +407,21 @@ class SimBoard:
             self._status(f.seq, bp.RESULT_OUT_OF_RANGE)
             return
         self.last_seq = f.seq
+        # The firmware writes a heater channel over I2C only if its count changed (all of them
+        # when the outputs were off), and answers after the writes.
+        changed = sum(1 for a, b in zip(pwm, self.pwm, strict=True) if a != b or self.outputs_off)
+        if changed and self.i2c_us_per_channel > 0:
+            self._busy_until = (max(time.monotonic(), self._busy_until)
+                                + changed * self.i2c_us_per_channel * 1e-6)
+        self._last_valid = self.clock()  # only an applied new set-point feeds the watchdog
+        self._applied_seqs.append(f.seq)
         self.pwm = pwm
         self.setpoints = prs
         self.regulator.set_counts(prs)
         self.outputs_off = not any(pwm) and not any(prs)
         self.watchdog_latched = False
         self.applied_commands += 1
-        self.last_command_time = time.monotonic()
+        self.last_command_time = self.clock()
         self.history.append((f.seq, tuple(pwm)))
         if len(self.history) > 100_000:
             del self.history[:50_000]
@@ -384,15 +454,23 @@ class SimBoard:
         if self._muted or self._master is None:
             return
         wire = bp.encode_frame(msg_type, seq, payload, version=self.version)
-        for block in self.tx_tamper(wire[:-1]):
-            out = block + b"\x00"
-            try:
-                n = os.write(self._master, out)
-                if n < len(out):
-                    self.tx_dropped_bytes += len(out) - n
-            except (BlockingIOError, OSError):
-                # like a UART nobody listens to: the bytes are gone
-                self.tx_dropped_bytes += len(out)
+        for block in self.tx_tamper(wire[1:-1]):  # the block between the two delimiters
+            out = b"\x00" + block + b"\x00"
+            if self._busy_until > time.monotonic():
+                self._deferred.append((self._busy_until, out))  # sent after the I2C writes
+            else:
+                self._write(out)
+
+    def _write(self, out: bytes) -> None:
+        if self._master is None:
+            return
+        try:
+            n = os.write(self._master, out)
+            if n < len(out):
+                self.tx_dropped_bytes += len(out) - n
+        except (BlockingIOError, OSError):
+            # like a UART nobody listens to: the bytes are gone
+            self.tx_dropped_bytes += len(out)
 
 
 def pwm_counts_array(snapshot: dict) -> np.ndarray:

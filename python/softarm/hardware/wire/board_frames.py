@@ -2,7 +2,10 @@
 
 Frame on the wire::
 
-    COBS( version:u8 | type:u8 | seq:u16 | payload | crc:u16 ) 0x00
+    0x00 COBS( version:u8 | type:u8 | seq:u16 | payload | crc:u16 ) 0x00
+
+The leading 0x00 ends whatever line noise came before, so the first frame after noise is not
+glued to the noise and lost; a receiver ignores the empty block between two delimiters.
 
 All integers are little-endian. ``crc`` is CRC-16/XMODEM over version..payload (what avr-libc's
 ``_crc_xmodem_update`` computes). COBS removes every 0x00 so the 0x00 delimiter lets a receiver
@@ -11,6 +14,17 @@ resynchronise after line noise. ``seq`` is chosen by the host and increases by o
 a delayed, reordered or duplicated frame never overrides a newer set-point, and every reply echoes
 the ``seq`` it answers. HELLO (sent by the host when it connects) and a reset start a new
 session: the board forgets the last sequence number, so a new host process may start again at 1.
+The host never uses seq 0: a READY with seq 0 is the board's boot message (it reset), a READY
+with the seq of a HELLO answers that HELLO.
+
+Watchdog: only an applied SET_OUTPUTS (a new set-point) feeds it; GET_STATUS, HELLO, a stale
+or unknown command, or one the board refused does not keep the outputs on. After a reset the
+period is the firmware's default again (WATCHDOG_DEFAULT_MS), which READY reports.
+
+Timing (firmware): each heater channel whose count changed costs about I2C_US_PER_CHANNEL of
+I2C traffic to the PCA9685 before the STATUS reply goes out, so a command that changes all 16
+channels keeps the board busy for about 2 ms; :func:`board_busy_us` is that budget and the host
+refuses loop rates the board cannot keep (runtime.preflight).
 
 Host -> board messages::
 
@@ -48,6 +62,13 @@ ADC_MAX_COUNT = 1023          # Mega ADC is 10-bit
 MAX_PRESSURE_CHANNELS = 16
 WATCHDOG_MIN_MS = 50
 WATCHDOG_MAX_MS = 2000
+WATCHDOG_DEFAULT_MS = 150     # the firmware's period after every reset
+BAUD_RATE = 1_000_000
+#: I2C time per changed PCA9685 channel at 400 kHz (address, register, 4 data bytes + ACKs,
+#: Wire.endTransmission overhead), as measured on the Mega for issue 11.
+I2C_US_PER_CHANNEL = 126.0
+#: Main-loop work per frame besides I2C: COBS decode, CRC, one analogRead (~110 us).
+FIRMWARE_OVERHEAD_US = 200.0
 HEADER = struct.Struct("<BBH")
 #: Largest decoded frame: header + SET_OUTPUTS with 16 pressure channels + CRC.
 MAX_FRAME = HEADER.size + 2 * N_PWM + 1 + 2 * MAX_PRESSURE_CHANNELS + 2 + 8
@@ -109,7 +130,7 @@ def encode_frame(msg_type: int, seq: int, payload: bytes = b"",
     """Build the wire bytes (COBS-encoded, 0x00-terminated) of one frame."""
     body = HEADER.pack(version & 0xFF, msg_type & 0xFF, seq & 0xFFFF) + bytes(payload)
     body += struct.pack("<H", crc16_xmodem(body))
-    return cobs.encode(body) + b"\x00"
+    return b"\x00" + cobs.encode(body) + b"\x00"
 
 
 def decode_block(block: bytes) -> Frame:
@@ -203,6 +224,22 @@ class FrameDecoder:
             return None
         self.stats.frames += 1
         return frame
+
+
+def board_busy_us(n_changed_channels: int, n_pressure: int = 8,
+                  baudrate: int = BAUD_RATE) -> float:
+    """Time (us) one SET_OUTPUTS that changes ``n_changed_channels`` heater channels occupies
+    the board: the longest of receiving the frame, sending the STATUS (10 bits per byte at
+    ``baudrate``; both by UART interrupt, in parallel with the main loop) and the main loop's own
+    work (I2C writes plus per-frame overhead). A loop period shorter than this makes the board
+    fall behind: its receive buffer fills and replies come ever later."""
+    if not 0 <= n_changed_channels <= N_PWM:
+        raise ValueError(f"n_changed_channels must be in [0, {N_PWM}], got {n_changed_channels}")
+    frame = len(encode_frame(SET_OUTPUTS, 1, pack_set_outputs([1] * N_PWM, [1] * n_pressure)))
+    reply = len(encode_frame(STATUS, 1, pack_status(StatusReport(1, 0, 0, 0, 0,
+                                                                 (1,) * n_pressure))))
+    work_us = n_changed_channels * I2C_US_PER_CHANNEL + FIRMWARE_OVERHEAD_US
+    return max(frame * 10 / baudrate * 1e6, reply * 10 / baudrate * 1e6, work_us)
 
 
 def seq_newer(a: int, b: int) -> bool:
