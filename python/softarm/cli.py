@@ -15,6 +15,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "validate": ("softarm.experiments.validate:main", "check the rod solver against known answers"),
     "sim-devices": ("softarm.hardware.cli:sim_devices_main", "start simulated lab devices"),
     "record": ("softarm.hardware.cli:record_main", "record an experiment from a scenario file"),
+    "log": ("softarm.hardware.cli:log_main", "experiment log tools (recover a killed log)"),
+    "twin": ("softarm.hardware.sim.twin_cli:main", "closed-loop digital twin of the rig"),
 }
 
 REPRODUCE: dict[str, tuple[str, str]] = {

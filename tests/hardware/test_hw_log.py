@@ -134,6 +134,30 @@ def test_log_of_a_killed_process_is_readable(tmp_path, recorder):
     with h5py.File(tmp_path / "killed.h5") as h:
         assert h["board_command/pwm_duty"].shape == (len(cmds), 16)
         assert h.attrs["complete"] == np.False_
+        # the scenario text and the run metadata are in the HDF5 export too
+        assert h.attrs["scenario"] == log.metadata["experiment"]["scenario"]
+        assert '"heater"' in h.attrs["scenario"]
+        assert dict(h["metadata/experiment"].attrs) == log.metadata["experiment"]
+    # A standard MCAP reader raises on the cut file ...
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    with open(out, "rb") as f, pytest.raises((McapError, EOFError)):
+        list(make_reader(f).iter_messages())
+    # ... and reads every complete message once `softarm log recover` rewrote it.
+    fixed = tmp_path / "recovered.mcap"
+    env = dict(os.environ, PYTHONPATH=str(REPO / "python"))
+    run = subprocess.run([sys.executable, "-m", "softarm.cli", "log", "recover", str(out),
+                          str(fixed)], capture_output=True, text=True, env=env, timeout=60)
+    assert run.returncode == 0, run.stderr
+    info = json.loads(run.stdout)
+    assert info["messages"] == len(log.messages) and not info["input_complete"]
+    with open(fixed, "rb") as f:
+        reader = make_reader(f)
+        got = [(ch.topic, m.sequence, m.log_time) for _, ch, m in reader.iter_messages()]
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    assert got == [(m.topic, m.sequence, m.log_time_ns) for m in log.messages]
+    assert meta == log.metadata
 
 
 def test_record_command_runs_scenario_and_converts(tmp_path, recorder):

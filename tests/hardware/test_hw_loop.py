@@ -161,7 +161,7 @@ def test_profiles_and_commands():
     np.testing.assert_allclose(p, [45e3] * 4 + [0.0] * 4)
     duty, p = commands_at(s, 2.5)
     assert duty[0] == 0.0 and p[0] == 60e3
-    with pytest.raises(ValueError, match="unknown scenario keys"):
+    with pytest.raises(ValueError, match="unknown key .rate. in the scenario.s top level; did you mean .rate_hz."):
         parse_scenario({"rate": 5})
     with pytest.raises(ValueError, match="heater channels"):
         parse_scenario({"heater": [{"channels": [16], "kind": "constant"}]})

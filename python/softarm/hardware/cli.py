@@ -91,41 +91,74 @@ def sim_devices_main(argv: list[str]) -> int:
     return 0
 
 
+def _progress_line(rec: dict) -> None:
+    """One terminal line of loop progress (stderr, so stdout stays machine-readable)."""
+    fault = rec.get("fault") or "none"
+    print(f"softarm: t {rec['t_s']:7.2f} s  {rec['cycles']:7d} cycles  {rec['rate_hz']:7.1f} Hz  "
+          f"{rec['missed_deadlines']} missed deadlines  {rec['skipped_slots']} skipped  "
+          f"fault: {fault}", file=sys.stderr, flush=True)
+
+
 def record_main(argv: list[str]) -> int:
     """Record an experiment from a scenario file; prints the loop summary as JSON.
 
-    Exit codes: 0 finished, 3 stopped by a fault (rig put in its safe state), 2 set-up error.
+    Exit codes: 0 finished (or dry run passed), 3 stopped by a fault (rig put in its safe
+    state, reason in the log), 2 set-up or pre-flight error (nothing switched on), 128 + signal
+    number when SIGINT / SIGTERM stopped it (rig put in its safe state, reason in the log).
     """
     ap = argparse.ArgumentParser(prog="softarm record",
                                  description="Run a scenario and log it to MCAP.")
     ap.add_argument("scenario", help="scenario file (.toml or .json)")
     ap.add_argument("--out", default=None, help="MCAP file (default: the scenario's log)")
     ap.add_argument("--duration", type=float, default=None, help="override duration_s")
+    ap.add_argument("--board", default=None,
+                    help="serial port of the board, overrides [devices] board")
+    ap.add_argument("--mocap", default=None,
+                    help="Motive host[:command_port], overrides [devices] mocap")
+    ap.add_argument("--dry-run", action="store_true",
+                    help="connect, run the pre-flight checks, switch nothing on, print them")
     ap.add_argument("--flush-interval", type=float, default=0.5,
                     help="close an MCAP chunk at least this often (s)")
     ap.add_argument("--progress", action="store_true",
                     help="print {\"flushed_messages\": N} after each chunk reaches the disk")
+    ap.add_argument("--quiet", action="store_true",
+                    help="no progress lines on the terminal (stderr)")
     ap.add_argument("--convert", choices=["parquet", "hdf5"], default=None,
                     help="also convert the log after the run")
     args = ap.parse_args(argv)
 
     from .drivers.pwm_board import BoardNotFoundError, BoardNotReadyError
+    from .faults import Fault, Stopped
     from .runtime.scenario import load_scenario, run_scenario
     from .wire.board_frames import ProtocolError
     from .wire.natnet_codec import NatNetError
 
-    def progress(n: int) -> None:
+    def flushed(n: int) -> None:
         print(json.dumps({"flushed_messages": n}), flush=True)
 
     try:
         scn = load_scenario(args.scenario)
+        if args.board is not None:
+            scn.board = args.board
+        if args.mocap is not None:
+            scn.mocap = args.mocap
         res = run_scenario(scn, out=args.out, duration_s=args.duration,
-                           on_flush=progress if args.progress else None,
-                           flush_interval_s=args.flush_interval)
+                           on_flush=flushed if args.progress else None,
+                           flush_interval_s=args.flush_interval, dry_run=args.dry_run,
+                           progress=None if args.quiet else _progress_line)
+    except Stopped as e:  # during set-up: nothing was switched on yet
+        print(f"softarm record: {e} during set-up; no output was switched on", file=sys.stderr)
+        return 128 + e.signum
+    except Fault as e:
+        print(f"softarm record: {e.kind} during set-up: {e}", file=sys.stderr)
+        return 2
     except (FileNotFoundError, BoardNotFoundError, BoardNotReadyError, ProtocolError,
             NatNetError, ValueError, RuntimeError) as e:
         print(f"softarm record: {e}", file=sys.stderr)
         return 2
+    if res.dry_run:
+        print(json.dumps(res.preflight), flush=True)
+        return 0
     out = dict(res.summary, log=res.log_path, messages=res.messages,
                fault_message=res.fault_message, safe_state_ok=res.safe_state_ok)
     if args.convert:
@@ -134,4 +167,29 @@ def record_main(argv: list[str]) -> int:
         target = res.log_path.rsplit(".", 1)[0] + (".h5" if args.convert == "hdf5" else "")
         out["converted"] = [str(p) for p in convert(res.log_path, target, args.convert)]
     print(json.dumps(out), flush=True)
+    if res.fault:
+        print(f"softarm record: {res.fault}: {res.fault_message} (outputs switched off, "
+              f"safe state confirmed: {res.safe_state_ok})", file=sys.stderr)
+    if res.stop_signal is not None:
+        return 128 + res.stop_signal
     return 3 if res.fault else 0
+
+
+def log_main(argv: list[str]) -> int:
+    """``softarm log recover IN.mcap OUT.mcap``: rewrite a log cut short (killed writer) as a
+    complete MCAP file that standard readers open. Prints a JSON record."""
+    ap = argparse.ArgumentParser(prog="softarm log", description="Experiment log tools.")
+    sub = ap.add_subparsers(dest="action", required=True)
+    rec = sub.add_parser("recover", help="make a killed log readable by standard MCAP readers")
+    rec.add_argument("log", help="the MCAP log (possibly cut short)")
+    rec.add_argument("out", help="the recovered, complete MCAP file")
+    args = ap.parse_args(argv)
+    from .runtime.log import recover
+
+    try:
+        info = recover(args.log, args.out)
+    except (FileNotFoundError, ValueError) as e:
+        print(f"softarm log recover: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps(info), flush=True)
+    return 0

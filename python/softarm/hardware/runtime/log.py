@@ -8,8 +8,11 @@ inside messages are SI (m, s, Pa, N) with the unit in the field name.
 Crash safety: the writer closes the open chunk and hands it to the OS every ``flush_bytes`` or
 every ``flush_interval_s`` (whichever first). A process killed with SIGKILL therefore loses at most
 the last open chunk; read_log() reads a file without summary or footer up to its last complete
-record. HDF5 (only safe in SWMR mode) and Parquet (lost whole while open) are produced after the
-run by convert().
+record. Standard MCAP readers (``mcap.reader.make_reader``) raise on such a file (no footer,
+a cut record at the end: RecordLengthLimitExceeded, EndOfFile): :func:`recover` (``softarm log
+recover``) rewrites it, up to the last complete record, as a complete file they read. HDF5
+(only safe in SWMR mode) and Parquet (lost whole while open) are produced after the run by
+convert(), which also stores the scenario text and metadata in the HDF5 file.
 """
 
 from __future__ import annotations
@@ -270,6 +273,15 @@ def convert(mcap_path: str | os.PathLike, out: str | os.PathLike, fmt: str = "pa
         with h5py.File(out, "w") as h:
             h.attrs["source"] = str(mcap_path)
             h.attrs["complete"] = log.complete
+            # the scenario text and run metadata travel with the data
+            meta = h.create_group("metadata")
+            for name, record in log.metadata.items():
+                g = meta.create_group(_safe_name(name))
+                for k, v in record.items():
+                    g.attrs[k] = v
+            exp = log.metadata.get("experiment", {})
+            if "scenario" in exp:
+                h.attrs["scenario"] = exp["scenario"]
             for topic in log.topics():
                 g = h.create_group(_safe_name(topic))
                 g.attrs["topic"] = topic
@@ -287,6 +299,69 @@ def convert(mcap_path: str | os.PathLike, out: str | os.PathLike, fmt: str = "pa
     else:
         raise ValueError(f"fmt must be 'parquet' or 'hdf5', got {fmt!r}")
     return written
+
+
+def recover(path: str | os.PathLike, out: str | os.PathLike) -> dict:
+    """Rewrite a log that may be cut short as a complete MCAP file (summary, footer) that
+    standard readers open. Keeps every complete record before the cut: schemas, channels,
+    messages (log time, publish time, sequence, bytes unchanged) and metadata.
+
+    Returns a flat record: messages, channels, metadata records, whether the input was
+    complete and why reading it stopped.
+    """
+    from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import CompressionType, Writer
+
+    path, out = Path(path), Path(out)
+    if not path.exists():
+        raise FileNotFoundError(f"log {str(path)!r} not found")
+    if path.resolve() == out.resolve():
+        raise ValueError("recover writes a new file; give an output path other than the input")
+    schemas: dict[int, Schema] = {}
+    records: list = []
+    complete, error, profile = False, "", LOG_PROFILE
+    with open(path, "rb") as f:
+        try:
+            for rec in StreamReader(f, skip_magic=False).records:
+                if isinstance(rec, Header):
+                    profile = rec.profile
+                elif isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, (Channel, Message, Metadata)):
+                    records.append(rec)
+                elif isinstance(rec, Footer):
+                    complete = True
+        except Exception as e:  # noqa: BLE001 - a cut file ends in any kind of decode error
+            error = f"{type(e).__name__}: {e}"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    n_msg = n_meta = 0
+    with open(out, "wb") as f:
+        w = Writer(f, compression=CompressionType.NONE)
+        w.start(profile=profile, library="softarm.hardware.log.recover")
+        schema_ids: dict[int, int] = {}
+        channel_ids: dict[int, int] = {}
+        for rec in records:
+            if isinstance(rec, Channel):
+                sid = 0
+                if rec.schema_id in schemas:
+                    if rec.schema_id not in schema_ids:
+                        sc = schemas[rec.schema_id]
+                        schema_ids[rec.schema_id] = w.register_schema(sc.name, sc.encoding,
+                                                                      sc.data)
+                    sid = schema_ids[rec.schema_id]
+                channel_ids[rec.id] = w.register_channel(rec.topic, rec.message_encoding, sid,
+                                                         dict(rec.metadata))
+            elif isinstance(rec, Message) and rec.channel_id in channel_ids:
+                w.add_message(channel_ids[rec.channel_id], rec.log_time, rec.data,
+                              rec.publish_time, rec.sequence)
+                n_msg += 1
+            elif isinstance(rec, Metadata):
+                w.add_metadata(rec.name, dict(rec.metadata))
+                n_meta += 1
+        w.finish()
+    return {"log": str(path), "out": str(out), "messages": n_msg, "channels": len(channel_ids),
+            "metadata_records": n_meta, "input_complete": complete, "input_error": error}
 
 
 # ---- mocap frames in the log -------------------------------------------------------------------------

@@ -53,6 +53,7 @@ class LoopStats:
     work_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     fault: str | None = None
     fault_message: str = ""
+    fault_exception: BaseException | None = field(default=None, repr=False)
     safe_state_ok: bool | None = None
     realtime: bool = False
     cpu: int | None = None
@@ -151,11 +152,16 @@ class FixedRateLoop:
             _munlockall()
 
     def run(self, step: Step, *, duration_s: float | None = None, max_cycles: int | None = None,
-            safe_state: Callable[[], None] | None = None) -> LoopStats:
+            safe_state: Callable[[], None] | None = None,
+            progress: Callable[[dict], None] | None = None,
+            progress_interval_s: float = 1.0) -> LoopStats:
         """Run ``step(k, t_s)`` each cycle (k = cycle index, t_s = scheduled time since start).
 
         Stops after ``duration_s`` seconds or ``max_cycles`` cycles (one is required), or at the
         first Fault, after which ``safe_state()`` runs and the fault is reported in the stats.
+        ``progress(record)`` is called about every ``progress_interval_s`` between cycles (after
+        the cycle's work was timed) with cycles, t_s, rate_hz (measured over the interval),
+        missed_deadlines and skipped_slots; and once more at the end with ``fault``.
         """
         if duration_s is None and max_cycles is None:
             raise ValueError("give duration_s or max_cycles: a loop must be bounded")
@@ -173,9 +179,21 @@ class FixedRateLoop:
         k = 0
         missed = 0
         skipped = 0
+        every = max(1, round(progress_interval_s * self.rate_hz)) if progress else 0
+        mark_k, mark_t = 0, clock()
+
+        def report(fault=None):
+            nonlocal mark_k, mark_t
+            now = clock()
+            rate = (k - mark_k) / ((now - mark_t) * 1e-9) if now > mark_t else float("nan")
+            progress({"cycles": k, "t_s": k / self.rate_hz, "rate_hz": rate,
+                      "missed_deadlines": missed, "skipped_slots": skipped, "fault": fault})
+            mark_k, mark_t = k, now
+
         try:
             t0 = clock() + period
             deadline = t0
+            mark_t = t0
             while k < n:
                 remaining = deadline - clock()
                 if remaining > spin:
@@ -189,6 +207,8 @@ class FixedRateLoop:
                 work[k] = end - start
                 k += 1
                 deadline += period
+                if every and k % every == 0:
+                    report()
                 if end > deadline:
                     # This cycle's work ran past the end of its slot: a missed deadline. The
                     # slots that began during the work are skipped, keeping the grid.
@@ -198,9 +218,11 @@ class FixedRateLoop:
                         skipped += skipped_n
                         deadline += skipped_n * period
         except Fault as f:
+            # the safe state first, then bookkeeping
+            stats.safe_state_ok = _run_safe_state(safe_state)
             stats.fault = f.kind
             stats.fault_message = str(f)
-            stats.safe_state_ok = _run_safe_state(safe_state)
+            stats.fault_exception = f
         except BaseException:
             _run_safe_state(safe_state)
             raise
@@ -211,6 +233,8 @@ class FixedRateLoop:
             if self.disable_gc and gc_was_enabled:
                 gc.enable()
             self._leave_realtime(saved)
+        if progress:
+            report(stats.fault)
         return stats
 
 

@@ -12,7 +12,13 @@ A scenario is TOML (Python >= 3.11) or JSON. Example: examples/scenarios/heater_
     [[heater]] channels = [0, 1]  kind = "step"  value = 0.4  start_s = 0.5  stop_s = 3.0
     [[pressure]] chambers = [0, 1, 2, 3]  kind = "ramp"  value = 60000  start_s = 0  stop_s = 2
     [sim]      mocap_rate_hz = 240  lost_tracking = {"2" = [100, 140]}  board_mute_at_s = 1.5
-               bad_command_at_s = 2.0   (fault injection for testing the safe state)
+               bad_command_at_s = 2.0  board_reset_at_s  board_unplug_at_s
+               board_version_at_s  mocap_frames = 0  mocap_freeze_after_frames = 100
+               (fault injection for testing the safe state)
+
+Every section is checked for unknown keys, and the pre-flight (runtime.preflight) checks the
+profiles against the limits, the rate against the board, the channels against the board's READY
+and the bodies against Motive's model definitions before any output is live.
 
 Profile kinds: constant (value), step (value inside [start_s, stop_s), else 0), ramp (0 -> value
 over [start_s, stop_s], then held), sine (offset + amplitude sin(2 pi freq_hz (t - start_s))).
@@ -31,8 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..wire.board_frames import N_PWM, RESULT_OUT_OF_RANGE
 from ..faults import CommandOutOfRange
+from ..wire.board_frames import N_PWM, RESULT_OUT_OF_RANGE
+from .strict_keys import check_keys
 
 
 @dataclass
@@ -98,6 +105,11 @@ class Scenario:
     sim_lost_tracking: dict[int, tuple[int, int]] = field(default_factory=dict)
     sim_board_mute_at_s: float | None = None
     sim_bad_command_at_s: float | None = None
+    sim_board_reset_at_s: float | None = None
+    sim_board_unplug_at_s: float | None = None
+    sim_board_version_at_s: float | None = None
+    sim_mocap_frames: int | None = None
+    sim_mocap_freeze_after_frames: int | None = None
     source_text: str = ""
 
     @property
@@ -111,14 +123,44 @@ def _get(d: dict, key: str, default, kind: Callable):
     return v if v is None else kind(v)
 
 
+SECTION_KEYS = {
+    "": ("name", "rate_hz", "duration_s", "log", "devices", "safety", "loop", "heater",
+         "pressure", "sim"),
+    "devices": ("board", "mocap", "multicast", "local_interface", "loadcell", "bodies",
+                "n_segments"),
+    "safety": ("max_lost_frames", "max_mocap_silence_s", "max_duty", "max_pressure_pa",
+               "full_scale_pa", "serial_timeout_s", "watchdog_ms"),
+    "loop": ("realtime_priority", "cpu", "spin_s"),
+    "sim": ("mocap_rate_hz", "lost_tracking", "board_mute_at_s", "bad_command_at_s",
+            "board_reset_at_s", "board_unplug_at_s", "board_version_at_s", "mocap_frames",
+            "mocap_freeze_after_frames"),
+}
+_PROFILE_KEYS = ("kind", "value", "start_s", "stop_s", "amplitude", "offset", "freq_hz")
+
+
+def _profiles(data: dict, name: str, channel_key: str) -> list[Profile]:
+    items = data.get(name, [])
+    if not isinstance(items, list):
+        raise ValueError(f"[[{name}]] must be an array of tables, got {type(items).__name__}")
+    out = []
+    for i, item in enumerate(items):
+        d = check_keys(f"[[{name}]] #{i + 1}", item, (channel_key, *_PROFILE_KEYS))
+        if channel_key not in d:
+            raise ValueError(f"[[{name}]] #{i + 1} needs {channel_key!r} (a list of indices)")
+        d["channels"] = [int(c) for c in d.pop(channel_key)]
+        out.append(Profile(**d))
+    return out
+
+
 def parse_scenario(data: dict, source_text: str = "") -> Scenario:
-    """Build a Scenario from a dict (parsed TOML / JSON); unknown keys raise ValueError."""
-    known_top = {"name", "rate_hz", "duration_s", "log", "devices", "safety", "loop", "heater",
-                 "pressure", "sim"}
-    extra = set(data) - known_top
-    if extra:
-        raise ValueError(f"unknown scenario keys: {sorted(extra)}")
-    dev, saf, lp, sim = (data.get(k, {}) for k in ("devices", "safety", "loop", "sim"))
+    """Build a Scenario from a dict (parsed TOML / JSON).
+
+    Every section is checked for unknown keys (UnknownKeyError, a ValueError, names the
+    section and the key): a misspelt limit must not fall back to its default.
+    """
+    check_keys("the scenario's top level", data, SECTION_KEYS[""])
+    dev, saf, lp, sim = (check_keys(f"[{k}]", data.get(k), SECTION_KEYS[k])
+                         for k in ("devices", "safety", "loop", "sim"))
     s = Scenario(
         name=str(data.get("name", "experiment")),
         rate_hz=float(data.get("rate_hz", 500.0)),
@@ -139,14 +181,18 @@ def parse_scenario(data: dict, source_text: str = "") -> Scenario:
         watchdog_ms=int(saf.get("watchdog_ms", 150)),
         realtime_priority=_get(lp, "realtime_priority", None, int),
         cpu=_get(lp, "cpu", None, int), spin_s=_get(lp, "spin_s", None, float),
-        heater=[Profile(**p) for p in data.get("heater", [])],
-        pressure=[Profile(**{("channels" if k == "chambers" else k): v for k, v in p.items()})
-                  for p in data.get("pressure", [])],
+        heater=_profiles(data, "heater", "channels"),
+        pressure=_profiles(data, "pressure", "chambers"),
         sim_mocap_rate_hz=float(sim.get("mocap_rate_hz", 240.0)),
         sim_lost_tracking={int(k): (int(v[0]), int(v[1]))
                            for k, v in sim.get("lost_tracking", {}).items()},
         sim_board_mute_at_s=_get(sim, "board_mute_at_s", None, float),
         sim_bad_command_at_s=_get(sim, "bad_command_at_s", None, float),
+        sim_board_reset_at_s=_get(sim, "board_reset_at_s", None, float),
+        sim_board_unplug_at_s=_get(sim, "board_unplug_at_s", None, float),
+        sim_board_version_at_s=_get(sim, "board_version_at_s", None, float),
+        sim_mocap_frames=_get(sim, "mocap_frames", None, int),
+        sim_mocap_freeze_after_frames=_get(sim, "mocap_freeze_after_frames", None, int),
         source_text=source_text,
     )
     if s.loadcell not in ("sim", "phidget", "none"):
@@ -202,18 +248,40 @@ class RunResult:
     log_path: str
     messages: int
     board_snapshot: dict | None = None
+    preflight: list[dict] = field(default_factory=list)
+    dry_run: bool = False
+    stop_signal: int | None = None   # SIGINT / SIGTERM that stopped the run, if one did
+
+
+def mocap_address(mocap: str) -> tuple[str, int]:
+    """(host, command port) from ``"host[:port]"`` (Motive's default command port 1510)."""
+    host, sep, p = mocap.rpartition(":")
+    if not sep:
+        return mocap, 1510
+    try:
+        return host, int(p)
+    except ValueError:
+        raise ValueError(f"devices.mocap must be 'sim' or 'host[:command_port]', got "
+                         f"{mocap!r}") from None
 
 
 def run_scenario(s: Scenario, *, out: str | os.PathLike | None = None,
                  duration_s: float | None = None,
                  on_flush: Callable[[int], None] | None = None,
-                 flush_interval_s: float = 0.5) -> RunResult:
-    """Run the experiment: devices (real or simulated), fixed-rate loop, MCAP log.
+                 flush_interval_s: float = 0.5, dry_run: bool = False,
+                 progress: Callable[[dict], None] | None = None) -> RunResult:
+    """Run the experiment: devices (real or simulated), pre-flight, fixed-rate loop, MCAP log.
+
+    Before any output is live the pre-flight (runtime.preflight) checks the profiles against
+    the limits and the rate against the board (before connecting), then the board's channels
+    and Motive's rigid bodies (after the handshakes); a failure raises PreflightError and
+    nothing is switched on. ``dry_run`` stops after the pre-flight.
 
     Each cycle reads motion capture (non-blocking), board replies and the load cell, checks the
     faults, evaluates the command profiles and writes the board without waiting; everything is
-    logged. A fault stops the loop and puts the rig in the safe state (heaters off, regulators
-    vented); the fault and whether the board confirmed the safe state are logged too.
+    logged. A fault, or SIGINT / SIGTERM, stops the loop and puts the rig in the safe state
+    (heaters off, regulators vented); the reason and whether the board confirmed the safe state
+    are logged. ``progress(record)`` gets the loop's progress about once a second.
     """
     from contextlib import ExitStack
 
@@ -221,16 +289,22 @@ def run_scenario(s: Scenario, *, out: str | os.PathLike | None = None,
     from ..drivers.natnet_client import NatNetClient
     from ..drivers.pressure import PressureRegulators
     from ..drivers.pwm_board import PwmBoard
+    from ..faults import Stopped
     from ..sim.board_sim import SimBoard
     from ..sim.loadcell_sim import SimLoadCell
     from ..sim.motive_sim import MotiveSimServer, pcc_arm_source
+    from . import preflight as pf
     from .log import McapLogger, frame_to_message
     from .loop import FixedRateLoop
     from .safety import SafeState, TrackingMonitor
+    from .stop_signals import stop_on_signals
 
     duration = s.duration_s if duration_s is None else float(duration_s)
     log_path = Path(out if out is not None else s.log)
+    checks = pf.check_scenario(s)
+    pf.raise_if_failed(checks)
     with ExitStack() as stack:
+        signals = stack.enter_context(stop_on_signals())
         sim_board = None
         port = s.board
         if s.board == "sim":
@@ -239,26 +313,25 @@ def run_scenario(s: Scenario, *, out: str | os.PathLike | None = None,
             port = sim_board.port
         if s.mocap == "sim":
             src = pcc_arm_source(n_segments=len(s.bodies), lost=s.sim_lost_tracking)
-            srv = stack.enter_context(MotiveSimServer(src, rate_hz=s.sim_mocap_rate_hz))
+            srv = stack.enter_context(MotiveSimServer(
+                src, rate_hz=s.sim_mocap_rate_hz, n_frames=s.sim_mocap_frames,
+                freeze_after=s.sim_mocap_freeze_after_frames))
             host, cport = "127.0.0.1", srv.command_port
         else:
-            host, sep, p = s.mocap.rpartition(":")
-            if not sep:  # "192.168.1.10": Motive's default command port
-                host, p = s.mocap, "1510"
-            try:
-                cport = int(p)
-            except ValueError:
-                raise ValueError(f"devices.mocap must be 'sim' or 'host[:command_port]', got "
-                                 f"{s.mocap!r}") from None
-        board = stack.enter_context(PwmBoard(port, reply_timeout_s=s.serial_timeout_s,
-                                             n_pressure=s.n_chambers))
-        board.set_watchdog(s.watchdog_ms)
-        regs = PressureRegulators(board, s.n_segments, s.full_scale_pa, s.max_pressure_pa)
+            host, cport = mocap_address(s.mocap)
+        board = stack.enter_context(PwmBoard(port, reply_timeout_s=s.serial_timeout_s))
         client = NatNetClient(host, local_interface=s.local_interface, command_port=cport,
                               multicast=s.multicast, background=False)
         client.connect()
         stack.callback(client.close)
         models = client.model_definitions()
+        device_checks = pf.check_board(s, board.info) + pf.check_bodies(s.bodies, models)
+        checks += device_checks
+        pf.raise_if_failed(device_checks)
+        if dry_run:
+            return RunResult({}, None, "", None, "", 0, None, checks, True)
+        board.set_watchdog(s.watchdog_ms)
+        regs = PressureRegulators(board, s.n_segments, s.full_scale_pa, s.max_pressure_pa)
         if s.loadcell == "sim":
             cell = SimLoadCell(lambda t: 0.2 * (1 - math.exp(-t / 0.5)))
         elif s.loadcell == "phidget":
@@ -268,13 +341,34 @@ def run_scenario(s: Scenario, *, out: str | os.PathLike | None = None,
         logger = stack.enter_context(McapLogger(
             log_path, flush_interval_s=flush_interval_s, on_flush=on_flush,
             metadata={"scenario": s.source_text or s.name, "name": s.name,
-                      "started_unix_s": f"{time.time():.6f}"}))
+                      "started_unix_s": f"{time.time():.6f}",
+                      "board_port": port, "mocap": f"{host}:{cport}",
+                      "preflight": json.dumps(checks)}))
         logger.log("/mocap/models", {"rigid_bodies": [
             {"id": rb.id, "name": rb.name, "marker_positions_m": rb.marker_positions}
             for rb in models.rigid_bodies]})
         monitor = TrackingMonitor(s.bodies, s.max_lost_frames, s.max_mocap_silence_s)
         safe = SafeState([board])
-        state = {"muted": False}
+        state = {"muted": False, "reset": False, "unplugged": False, "version": False}
+
+        def inject(t: float) -> None:
+            """Fault injection into the simulated board ([sim] section)."""
+            if sim_board is None:
+                return
+            for key, at in (("muted", s.sim_board_mute_at_s), ("reset", s.sim_board_reset_at_s),
+                            ("unplugged", s.sim_board_unplug_at_s),
+                            ("version", s.sim_board_version_at_s)):
+                if at is None or t < at or state[key]:
+                    continue
+                state[key] = True
+                if key == "muted":
+                    sim_board.set_muted(True)      # the board stops answering
+                elif key == "reset":
+                    sim_board.reset()              # brown-out / watchdog reset: READY follows
+                elif key == "unplugged":
+                    sim_board.unplug()             # the cable is pulled: the pty goes away
+                else:
+                    sim_board.version += 1         # a board flashed with other firmware
 
         def step(k: int, t: float) -> None:
             # ---- read
@@ -299,10 +393,7 @@ def run_scenario(s: Scenario, *, out: str | os.PathLike | None = None,
             duty, p = commands_at(s, t)
             if s.sim_bad_command_at_s is not None and t >= s.sim_bad_command_at_s:
                 duty[0] = 1.5  # injected fault: an impossible duty
-            if (s.sim_board_mute_at_s is not None and sim_board is not None
-                    and t >= s.sim_board_mute_at_s and not state["muted"]):
-                sim_board.set_muted(True)  # injected fault: the cable is pulled
-                state["muted"] = True
+            inject(t)
             # ---- write
             if (duty > s.max_duty).any() or (duty < 0).any():
                 i = int(np.flatnonzero((duty > s.max_duty) | (duty < 0))[0])
@@ -314,14 +405,29 @@ def run_scenario(s: Scenario, *, out: str | os.PathLike | None = None,
             logger.log("/board/command", {"t_s": t, "seq": seq, "pwm_duty": duty,
                                           "pressure_pa": p, "pressure_counts": counts})
 
+        def on_progress(rec: dict) -> None:
+            logger.log("/loop/progress", rec)
+            if progress is not None:
+                progress(rec)
+
         loop = FixedRateLoop(s.rate_hz, spin_s=s.spin_s, realtime_priority=s.realtime_priority,
                              cpu=s.cpu)
-        stats = loop.run(step, duration_s=duration, safe_state=safe)
+        try:
+            stats = loop.run(step, duration_s=duration, safe_state=safe, progress=on_progress)
+        except Exception as e:
+            # not a Fault (a bug, a driver error): the loop ran the safe state; log why
+            logger.log("/event/fault", {"fault": "error", "message": f"{type(e).__name__}: {e}",
+                                        "safe_state_errors": safe.errors})
+            logger.flush()
+            raise
         summary = stats.summary()
+        stop_signal = (stats.fault_exception.signum
+                       if isinstance(stats.fault_exception, Stopped) else None)
         if stats.fault:
             logger.log("/event/fault", {"fault": stats.fault, "message": stats.fault_message,
                                         "safe_state_ok": stats.safe_state_ok,
-                                        "safe_state_errors": safe.errors})
+                                        "safe_state_errors": safe.errors,
+                                        "signals": list(signals)})
         else:
             # normal end: leave the rig safe as well
             try:
@@ -339,4 +445,4 @@ def run_scenario(s: Scenario, *, out: str | os.PathLike | None = None,
                 time.sleep(0.005)
             snap = sim_board.snapshot()
         return RunResult(summary, stats.fault, stats.fault_message, stats.safe_state_ok,
-                         str(log_path), logger.messages + 1, snap)
+                         str(log_path), logger.messages + 1, snap, checks, False, stop_signal)

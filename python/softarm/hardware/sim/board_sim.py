@@ -278,8 +278,12 @@ class SimBoard:
                 with self._lock:
                     self._watchdog(self.clock())
                 continue
-            if self._master is None:  # unplugged
-                return
+            fd = self._master
+            if fd is None:  # unplugged: the sketch runs on (external supply), its watchdog too
+                time.sleep(self.tick_s)
+                with self._lock:
+                    self._watchdog(self.clock())
+                continue
             wall = time.monotonic()
             if self._deferred or wall < self._busy_until:
                 # the main loop is still writing I2C: bytes wait in the UART buffer
@@ -293,19 +297,21 @@ class SimBoard:
                 if wall < self._busy_until:
                     continue
             try:
-                r, _, _ = select.select([self._master], [], [], self.tick_s)
-            except (OSError, ValueError, TypeError):
-                return
+                r, _, _ = select.select([fd], [], [], self.tick_s)
+            except (OSError, ValueError):
+                continue  # closed by unplug() meanwhile
             data = b""
             if r:
                 try:
-                    data = os.read(self._master, 4096)
+                    data = os.read(fd, 4096)
                 except BlockingIOError:
                     data = b""
                 except OSError as e:
                     if e.errno == errno.EIO:  # nobody has the slave open right now
                         time.sleep(self.tick_s)
                         data = b""
+                    elif self._master is None:  # unplugged meanwhile
+                        continue
                     else:
                         return
             now = self.clock()

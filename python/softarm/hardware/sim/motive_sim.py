@@ -136,16 +136,22 @@ class MotiveSimServer:
     n_frames : stop streaming after this many frames (None: until stop()).
     client_timeout_s : unicast clients silent for longer are dropped (keep-alive).
     keep_sent : remember every frame sent (as decoded values) for tests.
+    freeze_after : after this many frames keep re-sending the last one, frame number and all
+        (a frozen Motive, for the stale-stream fault); None: never.
+
+    ``source=None`` streams nothing by itself: the owner pushes frames with :meth:`publish`
+    (the closed-loop twin does, at its simulated arm's times).
     """
 
-    def __init__(self, source: RigidBodySource | Sequence[nn.MocapFrame], *,
+    def __init__(self, source: RigidBodySource | Sequence[nn.MocapFrame] | None, *,
                  models: nn.ModelDefinitions | None = None, rate_hz: float = 240.0,
                  version: tuple[int, int] = (4, 1), interface: str = "127.0.0.1",
                  command_port: int = 0, data_port: int = nn.DEFAULT_DATA_PORT,
                  multicast: bool = False, multicast_group: str = nn.DEFAULT_MULTICAST_GROUP,
                  multicast_ttl: int = 0, n_frames: int | None = None,
                  client_timeout_s: float = 5.0, keep_sent: bool = False,
-                 recording: bool = False, app_name: str = "Motive (softarm simulation)") -> None:
+                 recording: bool = False, app_name: str = "Motive (softarm simulation)",
+                 freeze_after: int | None = None) -> None:
         self.version = nn.check_version(version)
         self.source = source
         self.models = models if models is not None else default_descriptions(
@@ -175,6 +181,8 @@ class MotiveSimServer:
         self._version_lock = threading.Lock()
         self.done = threading.Event()
         self._models_changed = False
+        self.freeze_after = freeze_after
+        self._frozen: nn.MocapFrame | None = None
 
     @property
     def command_port(self) -> int:
@@ -222,7 +230,21 @@ class MotiveSimServer:
         return self.done.wait(timeout_s)
 
     # ---- frames -----------------------------------------------------------------------------
+    def publish(self, frame: nn.MocapFrame) -> None:
+        """Send ``frame`` now to every subscribed client (or the multicast group)."""
+        if self._cmd is None:
+            return
+        self._send_frame(replace(frame, rigid_bodies=tuple(quantize_body(b)
+                                                           for b in frame.rigid_bodies)))
+
     def _make_frame(self, k: int, t: float) -> nn.MocapFrame | None:
+        if self.freeze_after is not None and k >= self.freeze_after and self._frozen is not None:
+            return self._frozen  # Motive stuck: the same frame again
+        f = self._make_new_frame(k, t)
+        self._frozen = f
+        return f
+
+    def _make_new_frame(self, k: int, t: float) -> nn.MocapFrame | None:
         if isinstance(self.source, Sequence):
             if k >= len(self.source):
                 return None
@@ -289,7 +311,7 @@ class MotiveSimServer:
                     except OSError:
                         return
                     self._on_command(data, addr)
-            if not self._streaming() or self.done.is_set():
+            if not self._streaming() or self.done.is_set() or self.source is None:
                 next_t = time.monotonic()
                 continue
             now = time.monotonic()
@@ -336,7 +358,7 @@ class MotiveSimServer:
             text = bytes(payload).split(b"\x00", 1)[0].decode("utf-8", errors="replace")
             self._reply(nn.NAT_RESPONSE, struct.pack("<i", self._do_command(text)), addr)
         elif msg_id == nn.NAT_REQUEST_FRAMEOFDATA:
-            f = self._make_frame(0, 0.0)
+            f = self._make_frame(0, 0.0) if self.source is not None else self._frozen
             if f is not None:
                 self._reply(nn.NAT_FRAMEOFDATA, nn.pack_frame(f, self.version), addr)
         else:
