@@ -17,6 +17,7 @@ find_package(SUNDIALS REQUIRED)
 add_library(softarm_core STATIC
   cpp/src/rod_model.cpp
   cpp/src/workspace.cpp
+  cpp/src/actuators.cpp
   cpp/src/warm_start.cpp
   cpp/src/arclength.cpp
   cpp/src/arclength_lanes.cpp

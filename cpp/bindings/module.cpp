@@ -234,6 +234,24 @@ NB_MODULE(_core, m) {
         copy_rows("force", f, s.workspace().f_ext);
         copy_rows("moment", l, s.workspace().l_ext);
       }, "force"_a, "moment"_a, "Distributed loads per node, global frame [N/m], [N m/m], shape (N+1, 3).")
+      // Segment-spanning actuators (actuators.hpp).
+      .def("add_actuator", [](Simulator& s, double s0, double s1, Rows3 offsets) {
+        if (offsets.shape(1) != 2) throw InvalidArgument("actuator offsets must have shape (k, 2) [m]");
+        std::vector<Eigen::Vector2d> off(offsets.shape(0));
+        for (size_t i = 0; i < off.size(); ++i) off[i] = {offsets(i, 0), offsets(i, 1)};
+        return s.workspace().actuators.add(s.model(), s0, s1, off);
+      }, "s0"_a, "s1"_a, "offsets"_a,
+         "Register an actuator spanning [s0, s1] [m] (nodes) with element offsets (k, 2) [m]; returns its index.")
+      .def("set_actuator_tensions", [](Simulator& s, int index, Vec1 tensions) {
+        s.workspace().actuators.set_tensions(index, tensions.data(), static_cast<int>(tensions.shape(0)));
+      }, "index"_a, "tensions"_a,
+         "Signed element forces (k,) [N] of actuator `index` (> 0 pulls, < 0 pushes), held from the next solve on.")
+      .def("actuator_resultant", [](Simulator& s, int index) {
+        if (index < 0 || index >= s.workspace().actuators.size()) throw nb::index_error("actuator index out of range");
+        Vec3 f, mo;
+        s.workspace().actuators.resultant(index, f, mo);
+        return nb::make_tuple(f, mo);
+      }, "index"_a, "The elements' resultant (force [N], moment [N m]) of actuator `index`, local frame.")
       // Node outputs (copies), shape (N+1, 3) or (N+1, 3, 3).
       .def_prop_ro("p", [](Simulator& s) { return vec_rows(s.workspace().cur.p); }, nb::rv_policy::move)
       .def_prop_ro("R", [](Simulator& s) { return mat_rows(s.workspace().cur.R); }, nb::rv_policy::move)

@@ -21,9 +21,15 @@ void ArcLength::rhs(int slot, const State& y, State& dy, int record_node) {
   const Eigen::Map<const Vec3> n(y.data() + 12), m(y.data() + 15), q(y.data() + 18),
       w(y.data() + 21);
 
-  // (3.8): v, u from the internal force and moment (diagonal K, B), in deviation form.
-  const Vec3 ev = c.minv_se.cwiseProduct(R.transpose() * n) + h.cv;
-  const Vec3 eu = c.minv_bt.cwiseProduct(R.transpose() * m) + h.cu;
+  // (3.8): v, u from the internal force and moment (diagonal K, B), in deviation form. The
+  // backbone carries the section's wrench less the actuator elements' share (actuators.hpp).
+  Vec3 nb = R.transpose() * n, mb = R.transpose() * m;
+  if (ws_.actuators.active) {
+    nb -= ws_.load_scale * ws_.actuators.n_local[slot];
+    mb -= ws_.load_scale * ws_.actuators.m_local[slot];
+  }
+  const Vec3 ev = c.minv_se.cwiseProduct(nb) + h.cv;
+  const Vec3 eu = c.minv_bt.cwiseProduct(mb) + h.cu;
   const Vec3 v = c.vstar + ev, u = c.ustar + eu;
   // (3.3): time derivatives by the BDF formula.
   const double c0 = ws_.c0;

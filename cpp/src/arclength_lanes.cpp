@@ -22,9 +22,14 @@ struct LaneIntegrator {
     const M3 R{load3(y + 3), load3(y + 6), load3(y + 9)};
     const P3 n = load3(y + 12), m = load3(y + 15), q = load3(y + 18), w = load3(y + 21);
 
-    // (3.8) in deviation form, as in ArcLength::rhs.
-    const P3 ev = cmul(c.minv_se, transpose_times(R, n)) + h.cv;
-    const P3 eu = cmul(c.minv_bt, transpose_times(R, m)) + h.cu;
+    // (3.8) in deviation form, less the actuators' share, as in ArcLength::rhs.
+    P3 nb = transpose_times(R, n), mb = transpose_times(R, m);
+    if (ws.actuators.active) {
+      nb = nb - ws.load_scale * ws.actuators.n_local[slot];
+      mb = mb - ws.load_scale * ws.actuators.m_local[slot];
+    }
+    const P3 ev = cmul(c.minv_se, nb) + h.cv;
+    const P3 eu = cmul(c.minv_bt, mb) + h.cu;
     const P3 v = ev + c.vstar, u = eu + c.ustar;
     // (3.3)
     const double c0 = ws.c0;

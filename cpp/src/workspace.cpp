@@ -7,6 +7,7 @@ Workspace::Workspace(const RodModel& model) {
   f_ext.assign(nn, Vec3::Zero());
   l_ext.assign(nn, Vec3::Zero());
   dim_scale.assign(nn, 1.0);
+  actuators.resize(model.N());
   sec.resize(np);
   cache.resize(np);
   cur.resize(nn);

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <vector>
 
+#include "softarm/actuators.hpp"
 #include "softarm/loads.hpp"
 #include "softarm/rod_model.hpp"
 #include "softarm/warm_start.hpp"
@@ -62,6 +63,7 @@ struct Workspace {
   TipLoad tip;
   std::vector<Vec3> f_ext, l_ext;  // per node, global frame, per unit length [N/m], [N m/m]
   std::vector<double> dim_scale;   // per node section scale (area changes as dim_scale^2)
+  ActuatorLoads actuators;         // segment-spanning actuators, per slot (actuators.hpp)
 
   // Sections and caches at the 2N + 1 evaluation points.
   std::vector<SectionProps> sec;
