@@ -56,9 +56,8 @@ class SegmentActuator:
     input_unit = ""
 
     def __init__(self, name: str, span, offsets):
-        if not isinstance(name, str) or not name or "/" in name or name == "t":
-            raise ValueError(f"actuator name must be a non-empty string without '/' and not 't', "
-                             f"got {name!r}")
+        if not isinstance(name, str) or not name or "/" in name:
+            raise ValueError(f"actuator name must be a non-empty string without '/', got {name!r}")
         self.name = name
         s0, s1 = _finite_pair(f"actuator {name!r}", "span (s0, s1) [m]", span)
         if s0 < 0:
