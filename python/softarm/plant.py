@@ -35,6 +35,7 @@ from softarm.run_result import RunResult
 __all__ = [
     "ActuatorStates",
     "Controller",
+    "Energies",
     "Environment",
     "NodeStates",
     "Plant",
@@ -178,6 +179,19 @@ class ActuatorStates:
         return out
 
 
+class Energies:
+    """Kinetic and elastic energy of the simulated rod [J], reading shape (2,)."""
+
+    def __init__(self, name: str = "energy"):
+        self.name = name
+
+    def bind(self, rod: Rod) -> None:
+        pass
+
+    def read(self, arm: SimulatedArm) -> np.ndarray:
+        return np.array([arm.simulator.kinetic_energy, arm.simulator.elastic_energy])
+
+
 def _nodes_at(rod: Rod, s, what: str) -> np.ndarray:
     s = np.atleast_1d(np.asarray(s, dtype=float))
     L, N = float(rod.length), rod.N
@@ -213,6 +227,16 @@ class SimulatedArm:
         (default) or clip (the clipped mask is in :attr:`saturated`).
     **simulator_options
         Passed to :class:`softarm.simulator.Simulator` (alpha, solver, tol, ...).
+
+    Attributes
+    ----------
+    simulator : softarm.simulator.Simulator
+        The underlying simulator (per-node terms such as the Section 3.1 controller attach here).
+    step_hooks : list of callable(t_new)
+        Called before every simulation step with the time the step solves for (e.g. to set a
+        per-node law's reference at each step); ``after_step_hooks``: callables () after it.
+    inputs, tensions, saturated : dict of actuator name -> array (k,)
+        Held inputs, the element forces [N] of the last step, and the clipped mask.
     """
 
     def __init__(self, rod: Rod, actuators: Iterable[SegmentActuator] = (),
@@ -223,13 +247,35 @@ class SimulatedArm:
         env = environment if environment is not None else Environment()
         if not isinstance(env, Environment):
             raise TypeError(f"environment must be a softarm.plant.Environment, got {type(env).__name__}")
+        sim = Simulator(rod, dt, gravity=env.gravity, fluid_density=env.fluid_density,
+                        drag=env.drag, tip_mass=env.tip_mass, **simulator_options)
+        self._setup(sim, env, actuators, sensors, out_of_range)
+
+    @classmethod
+    def from_simulator(cls, simulator, actuators: Iterable[SegmentActuator] = (),
+                       sensors: Iterable | None = None, *, out_of_range: str = "raise") -> SimulatedArm:
+        """A plant over an existing :class:`softarm.simulator.Simulator` (its loads, attached
+        terms and state are kept; the environment is read from it)."""
+        from softarm.simulator import Simulator
+
+        if not isinstance(simulator, Simulator):
+            raise TypeError(f"simulator must be a softarm Simulator, got {type(simulator).__name__}")
+        env = Environment(tuple(simulator.gravity), simulator.fluid_density, simulator.drag,
+                          simulator.tip_mass)
+        arm = cls.__new__(cls)
+        arm._setup(simulator, env, actuators, sensors, out_of_range)
+        return arm
+
+    def _setup(self, sim, env, actuators, sensors, out_of_range) -> None:
         if out_of_range not in ("raise", "clip"):
             raise ValueError(f"out_of_range must be 'raise' or 'clip', got {out_of_range!r}")
+        rod = sim.rod
         self.rod = rod
         self.environment = env
         self.out_of_range = out_of_range
-        self.simulator = Simulator(rod, dt, gravity=env.gravity, fluid_density=env.fluid_density,
-                                   drag=env.drag, tip_mass=env.tip_mass, **simulator_options)
+        self.simulator = sim
+        self.step_hooks: list[Callable[[float], None]] = []
+        self.after_step_hooks: list[Callable[[], None]] = []
         self.actuators: list[SegmentActuator] = []
         self._index: dict[str, int] = {}
         for a in actuators:
@@ -328,7 +374,11 @@ class SimulatedArm:
                 T = a.tensions(self.inputs[a.name], dt)
                 self.tensions[a.name] = T
                 core.set_actuator_tensions(self._index[a.name], T)
+            for hook in self.step_hooks:
+                hook(self.t + dt)
             self.simulator.step()
+            for after in self.after_step_hooks:
+                after()
 
     def solve_static(self, continuation_steps: int = 1) -> None:
         """Static equilibrium under the held inputs (force models evaluated with dt = inf)."""

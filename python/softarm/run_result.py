@@ -7,7 +7,7 @@ Formats, chosen by the file suffix:
 * ``.h5`` / ``.hdf5``: the same as groups and datasets, ``meta`` as a JSON attribute of the file;
 * ``.mcap``: JSON messages with JSON schemas, one channel per topic, as ``softarm.hardware``'s
   logs: ``/run/measurement``, ``/run/command``, ``/run/reference`` (one message per sample,
-  ``{"t": t, name: nested list, ...}``, log time = t in ns, NaN written as null) and
+  ``{"sample_time_s": t, name: nested list, ...}``, log time = t in ns, NaN written as null) and
   ``/run/final``; the metadata record ``run`` holds ``meta`` (values as JSON text).
 """
 
@@ -149,8 +149,8 @@ class RunResult:
             for i, t in enumerate(self.t):
                 t_ns = int(round(float(t) * 1e9))
                 for g in _GROUPS:
-                    msg = {"t": float(t)}
-                    msg.update({k: _to_json(v[i]) for k, v in getattr(self, g).items()})
+                    msg = {k: _to_json(v[i]) for k, v in getattr(self, g).items()}
+                    msg["sample_time_s"] = float(t)
                     w.add_message(channel_id=channels[g], log_time=t_ns, publish_time=t_ns,
                                   data=json.dumps(msg).encode(), sequence=i)
             if self.final_measurement:
@@ -206,11 +206,13 @@ class RunResult:
             for m in reader.iter_metadata():
                 if m.name == "run":
                     meta = {k: json.loads(v) for k, v in m.metadata.items()}
-        t = np.array([m["t"] for m in by_topic.get(_TOPICS["measurements"], [])], dtype=float)
+        t = np.array([m["sample_time_s"] for m in by_topic.get(_TOPICS["measurements"], [])],
+                     dtype=float)
         groups = {}
         for g, topic in _TOPICS.items():
             msgs = by_topic.get(topic, [])
-            samples = [{k: _from_json(v) for k, v in m.items() if k != "t"} for m in msgs]
+            samples = [{k: _from_json(v) for k, v in m.items() if k != "sample_time_s"}
+                       for m in msgs]
             groups[g] = _stack(samples, g)
         finals = by_topic.get("/run/final", [{}])
         final = {k: _from_json(v) for k, v in finals[0].items()}

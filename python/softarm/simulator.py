@@ -102,6 +102,7 @@ class Simulator:
             kw["max_iterations"] = int(max_iterations)
         self._sim = core.Simulator(self.model, float(dt), float(alpha), **kw)
         self._area0 = rod.area()
+        self._terms: list = []
         self.gravity = gravity
         self.fluid_density = fluid_density
         self.drag = drag
@@ -178,6 +179,20 @@ class Simulator:
     def tip_moment(self, m) -> None:
         self._sim.tip_moment = _vec3("tip_moment", m)
 
+    # ----- per-node terms --------------------------------------------------------------------
+    def attach(self, term) -> None:
+        """Keep ``term`` (a per-node law evaluated inside the arc-length integration, e.g. a
+        :class:`softarm.control.TrackingController`) attached to this simulator for its
+        lifetime: the C++ core holds a pointer to the term, so the Python object must live."""
+        if term in self._terms:
+            raise ValueError("this term is already attached")
+        self._terms.append(term)
+
+    @property
+    def terms(self) -> tuple:
+        """The attached per-node terms, in attachment order."""
+        return tuple(self._terms)
+
     def set_distributed_load(self, force=None, moment=None) -> None:
         """Distributed external force [N/m] and moment [N m/m] per node, global frame.
 
@@ -250,30 +265,27 @@ class Simulator:
         unknown = set(record) - set(_FIELDS)
         if unknown:
             raise ValueError(f"cannot record {sorted(unknown)}; choose from {_FIELDS}")
-        rows: dict[str, list] = {k: [] for k in record}
-        t, ek, ee = [], [], []
+        # A thin wrapper over the one loop (softarm.run): no controller, samples every k steps.
+        from softarm.plant import Energies, NodeStates, SimulatedArm
+        from softarm.plant import run as run_loop
 
-        def snap():
-            t.append(self.time)
-            ek.append(self.kinetic_energy)
-            ee.append(self.elastic_energy)
-            for k in record:
-                rows[k].append(getattr(self._sim, k))
+        sensors = [NodeStates(k, name=k) for k in record] + [Energies()]
+        arm = SimulatedArm.from_simulator(self, sensors=sensors)
+        if callback is not None:
+            arm.after_step_hooks.append(lambda: callback(self))
+        chunks, rest = divmod(n_steps, every)
+        period = every * self.dt
+        res = run_loop(arm, None, None, duration=chunks * period, rate_hz=1.0 / period,
+                       reset=False, progress=progress)
+        if rest:
+            arm.advance(self.time + rest * self.dt)
 
-        snap()
-        bar = _Progress(n_steps) if progress else None
-        for i in range(1, n_steps + 1):
-            self._sim.step()
-            if callback is not None:
-                callback(self)
-            if i % every == 0:
-                snap()
-            if bar:
-                bar.update(i)
-        if bar:
-            bar.close()
-        return Trajectory(np.array(t), {k: np.array(v) for k, v in rows.items()},
-                          np.array(ek), np.array(ee))
+        def stacked(name):
+            return np.concatenate([res.measurements[name], res.final_measurement[name][None]]) \
+                if len(res.t) else res.final_measurement[name][None]
+
+        energy = stacked("energy")
+        return Trajectory(stacked("t"), {k: stacked(k) for k in record}, energy[:, 0], energy[:, 1])
 
     # ----- state ------------------------------------------------------------------------------
     p = property(lambda self: self._sim.p, doc="Node positions [m], (N+1, 3), global.")

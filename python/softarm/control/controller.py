@@ -9,6 +9,11 @@
 >>> ctl.start()                     # rest at the reference's t = 0 configuration
 >>> res = ctl.run(duration=10.0)    # arrays (T, N+1, 3)
 
+It is also a Controller of the one loop (:func:`softarm.run`): the idealized controller of
+Section 3.1, whose actuation is the per-node wrench inside the core, so it returns no actuator
+commands; called at t it sets the law's reference for the step to t + dt. ``run`` above is a
+thin wrapper over :func:`softarm.run` with a per-step reference (a step hook of the plant).
+
 The control law is a C++ term evaluated at every stage of the arc-length integration
 (Algorithm 4, lines 5-8); see ``cpp/include/softarm/controller.hpp`` and docs/cosserat_tracking.md.
 ``law="inverse_dynamics"`` (default) enforces the closed loop (3.17) through the rod model;
@@ -23,9 +28,9 @@ import numpy as np
 
 from softarm._native import core
 from softarm.control.references import Reference, ReferenceSample
-from softarm.simulator import Simulator, _Progress
+from softarm.simulator import Simulator
 
-__all__ = ["TrackingController", "TrackingResult", "segment_of_nodes"]
+__all__ = ["TrackingController", "TrackingOutputs", "TrackingResult", "segment_of_nodes"]
 
 
 def segment_of_nodes(n_nodes: int, n_segments: int) -> np.ndarray:
@@ -93,7 +98,7 @@ class TrackingController:
         nn = sim.rod.n_nodes
         if reference.n_nodes != nn:
             raise ValueError(f"reference has {reference.n_nodes} nodes, the rod has N+1 = {nn}")
-        if getattr(sim, "_tracking_controller", None) is not None:
+        if any(isinstance(term, TrackingController) for term in sim.terms):
             raise ValueError("this Simulator already has a TrackingController (one per simulator: "
                              "the controller owns the distal actuator's tip wrench)")
         self.sim = sim
@@ -102,7 +107,7 @@ class TrackingController:
         self.segments = segment_of_nodes(nn, n_segments)
         self.n_segments = n_segments
         self._c = core.TrackingController(sim.core, law, feedforward)
-        sim._tracking_controller = self  # the C++ simulator holds a pointer to the term
+        sim.attach(self)  # the C++ simulator holds a pointer to the term
         self._area0 = sim.rod.area()
         self.set_gains(v1=v1, p1=p1, v2=v2, p2=p2)
 
@@ -195,46 +200,75 @@ class TrackingController:
         self.sim.step()
         return r
 
+    # ----- the one loop --------------------------------------------------------------------
+    def __call__(self, t: float, measurement=None, reference=None) -> dict:
+        """Controller protocol of :func:`softarm.run`: set the law's reference for the step from
+        t to t + dt (held for the whole control period if the loop runs slower than 1 / dt).
+        Returns no actuator commands: the law acts as the per-node wrench inside the core."""
+        self._apply(t + self.sim.dt)
+        return {}
+
+    def plant(self):
+        """A :class:`softarm.plant.SimulatedArm` over this controller's simulator that samples
+        the reference at every simulation step, with sensors for the strains, pose and the
+        law's outputs (``v``, ``u``, ``p``, ``R``, ``f_a``, ``l_a``, ``tip_force``, ``tip_moment``)."""
+        from softarm.plant import NodeStates, SimulatedArm
+
+        sensors = [NodeStates(k, name=k) for k in ("v", "u", "p", "R")] + [TrackingOutputs(self)]
+        arm = SimulatedArm.from_simulator(self.sim, sensors=sensors)
+        arm.step_hooks.append(self._apply)
+        return arm
+
     def run(self, duration: float, *, progress: bool = False, every: int = 1) -> TrackingResult:
         """Step for ``duration`` [s] from the current state and record (every ``every`` steps;
-        the initial state is recorded too)."""
-        import time as _time
+        the initial state is recorded too). A thin wrapper over :func:`softarm.run`."""
+        from softarm.plant import run as run_loop
 
         n_steps = round(duration / self.sim.dt)
         if n_steps < 0 or every < 1:
             raise ValueError("duration must be >= 0 and every >= 1")
-        rec: dict[str, list] = {k: [] for k in ("t", "v", "u", "v_ref", "u_ref", "f_a", "l_a", "p",
-                                                "R", "area", "tip_force", "tip_moment")}
-        core_sim = self.sim.core
+        chunks, rest = divmod(n_steps, every)
+        period = every * self.sim.dt
+        arm = self.plant()
+        res = run_loop(arm, None, self.reference, duration=chunks * period, rate_hz=1.0 / period,
+                       reset=False, progress=progress)
+        if rest:
+            arm.advance(self.sim.time + rest * self.sim.dt)
+        wall = float(res.meta["wall_time_s"])
+        meas = {k: np.concatenate([v, res.final_measurement[k][None]])
+                for k, v in res.measurements.items()}
+        t_end = float(res.final_measurement["t"])
+        r_end = self.reference.sample(t_end)
+        refs = {k: np.concatenate([res.references[k], np.asarray(getattr(r_end, k))[None]])
+                if k in res.references else np.asarray(getattr(r_end, k))[None]
+                for k in ("v", "u")}
+        ratios = [None] * len(res.t) + [r_end.area_ratio]
+        if "area_ratio" in res.references:
+            ratios[:len(res.t)] = list(res.references["area_ratio"])
+        area = np.array([self._area0 * (1.0 if r is None else r) for r in ratios])
+        Rt = np.swapaxes(meas["R"], -1, -2)
+        f_loc = np.einsum("tnij,tnj->tni", Rt, meas["f_a"])
+        l_loc = np.einsum("tnij,tnj->tni", Rt, meas["l_a"])
+        return TrackingResult(t=meas["t"], v=meas["v"], u=meas["u"], v_ref=refs["v"],
+                              u_ref=refs["u"], f_a=meas["f_a"], l_a=meas["l_a"], f_a_local=f_loc,
+                              l_a_local=l_loc, p=meas["p"], R=meas["R"], area=area,
+                              tip_force=meas["tip_force"], tip_moment=meas["tip_moment"],
+                              wall_time_s=wall)
 
-        def snap(r: ReferenceSample):
-            rec["t"].append(self.sim.time)
-            rec["v"].append(core_sim.v)
-            rec["u"].append(core_sim.u)
-            rec["v_ref"].append(r.v)
-            rec["u_ref"].append(r.u)
-            rec["f_a"].append(self._c.f_a)
-            rec["l_a"].append(self._c.l_a)
-            rec["p"].append(core_sim.p)
-            rec["R"].append(core_sim.R)
-            rec["area"].append(self._area0 * (1.0 if r.area_ratio is None else r.area_ratio))
-            rec["tip_force"].append(np.asarray(self._c.tip_force))
-            rec["tip_moment"].append(np.asarray(self._c.tip_moment))
 
-        snap(self.reference.sample(self.sim.time))
-        bar = _Progress(n_steps) if progress else None
-        t0 = _time.perf_counter()
-        for i in range(1, n_steps + 1):
-            r = self.step()
-            if i % every == 0:
-                snap(r)
-            if bar:
-                bar.update(i)
-        wall = _time.perf_counter() - t0
-        if bar:
-            bar.close()
-        out = {k: np.array(v) for k, v in rec.items()}
-        Rt = np.swapaxes(out["R"], -1, -2)
-        f_loc = np.einsum("tnij,tnj->tni", Rt, out["f_a"])
-        l_loc = np.einsum("tnij,tnj->tni", Rt, out["l_a"])
-        return TrackingResult(f_a_local=f_loc, l_a_local=l_loc, wall_time_s=wall, **out)
+class TrackingOutputs:
+    """Sensor of the Section 3.1 law's outputs: ``f_a``, ``l_a`` (N+1, 3) [N/m], [N m/m] and
+    ``tip_force`` [N], ``tip_moment`` [N m] (3,), global frame."""
+
+    name = "tracking"
+
+    def __init__(self, controller: TrackingController):
+        self.controller = controller
+
+    def bind(self, rod) -> None:
+        pass
+
+    def read_all(self, arm) -> dict[str, np.ndarray]:
+        c = self.controller._c
+        return {"f_a": np.asarray(c.f_a), "l_a": np.asarray(c.l_a),
+                "tip_force": np.asarray(c.tip_force), "tip_moment": np.asarray(c.tip_moment)}
