@@ -119,7 +119,7 @@ class TipPoses:
     capture sees them): reading shape (k, 7) = position (x, y, z) [m] and unit quaternion
     (qx, qy, qz, qw), global frame. ``noise_m`` adds Gaussian position noise [m] (seeded)."""
 
-    def __init__(self, at, name: str = "tip_poses", noise_m: float = 0.0, seed: int = 0):
+    def __init__(self, at, name: str = "tip_pose", noise_m: float = 0.0, seed: int = 0):
         self.at = np.atleast_1d(np.asarray(at, dtype=float))
         if self.at.ndim != 1 or not np.all(np.isfinite(self.at)):
             raise ValueError(f"TipPoses: at must be arc lengths [m], got {at!r}")
@@ -281,7 +281,7 @@ class SimulatedArm:
         for a in actuators:
             self._add(a)
         if sensors is None:
-            sensors = [TipPoses(at=[rod.length], name="tip_pose"), NodeStates("p"), ActuatorStates()]
+            sensors = [TipPoses(at=[rod.length]), NodeStates("p"), ActuatorStates()]
         self.sensors = list(sensors)
         names = set()
         for s in self.sensors:

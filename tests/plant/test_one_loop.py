@@ -46,11 +46,12 @@ def test_run_samples_on_a_virtual_clock():
     np.testing.assert_allclose(res.measurements["c.tension"][1:, 0], -1e4 * 2e-5)
 
 
-def test_step_response_settles_on_the_static_arc_and_inputs_change_between_steps():
+@pytest.mark.parametrize("solver", ["shooting", "multiple_shooting"])
+def test_step_response_settles_on_the_static_arc_and_inputs_change_between_steps(solver):
     """A damped rod (B = tau K) pressurized at t = 0 settles on the arc of moment balance;
     released at t = 1 s it returns straight."""
     r, area, p = 0.005, 2e-5, 1e5
-    arm = SimulatedArm(rod(N=10, tau=0.1), [chambers(r=r, area=area)], dt=5e-3)
+    arm = SimulatedArm(rod(N=10, tau=0.1), [chambers(r=r, area=area)], dt=5e-3, solver=solver)
     res = softarm.run(arm, lambda t, y, ref: {"c": [p if t < 1.0 else 0.0, 0.0]}, None,
                       duration=2.0, rate_hz=100)
     k, eps = -p * area * r / (E * I), p * area / (E * A)
