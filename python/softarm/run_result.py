@@ -219,10 +219,10 @@ class RunResult:
         return cls(t, groups["measurements"], groups["commands"], groups["references"], final, meta)
 
     # ----- plots ------------------------------------------------------------------------------
-    def plot(self, path: str | os.PathLike | None = None, *, measurements=None, commands=None,
-             references=None):
-        """Time plots: one panel for measurements, commands and references each (every
-        component of arrays with at most 12 entries per sample, unless names are given).
+    def plot(self, path: str | os.PathLike | None = None, *, names=None, max_panels: int = 8):
+        """Time plots, one panel per recorded quantity (each with its own unit): by default the
+        measurements, commands and references with at most 21 entries per sample, up to
+        ``max_panels``; ``names`` picks them as "group/name" (e.g. "measurements/tip_pose").
         Saves to ``path`` when given; returns the matplotlib Figure."""
         import matplotlib
 
@@ -230,25 +230,27 @@ class RunResult:
             matplotlib.use("Agg", force=False)
         import matplotlib.pyplot as plt
 
-        def pick(d, names):
-            if names is not None:
-                return {k: d[k] for k in names}
-            return {k: v for k, v in d.items() if k != "t" and v[0].size <= 12}
-
-        panels = [("measurements", pick(self.measurements, measurements)),
-                  ("commands", pick(self.commands, commands)),
-                  ("references", pick(self.references, references))]
-        panels = [(n, d) for n, d in panels if d]
-        fig, axes = plt.subplots(max(len(panels), 1), 1, sharex=True,
-                                 figsize=(8, 2.6 * max(len(panels), 1)), squeeze=False)
-        for ax, (title, d) in zip(axes[:, 0], panels):
-            for name, a in d.items():
-                flat = a.reshape(len(self.t), -1)
-                for c in range(flat.shape[1]):
-                    ax.plot(self.t, flat[:, c], label=name if flat.shape[1] == 1 else f"{name}[{c}]")
-            ax.set_ylabel(title)
-            if sum(a[0].size for a in d.values()) <= 12:
-                ax.legend(fontsize=7, loc="best")
+        if names is None:
+            picked = [(g, k) for g in _GROUPS for k, v in getattr(self, g).items()
+                      if k != "t" and v[0].size <= 21][:max_panels]
+        else:
+            picked = []
+            for n in names:
+                g, _, k = n.partition("/")
+                if g not in _GROUPS or k not in getattr(self, g):
+                    raise KeyError(f"no {n!r}; names are 'group/name' with group in {_GROUPS}")
+                picked.append((g, k))
+        fig, axes = plt.subplots(max(len(picked), 1), 1, sharex=True,
+                                 figsize=(8, 1.9 * max(len(picked), 1) + 0.6), squeeze=False)
+        for ax, (g, k) in zip(axes[:, 0], picked):
+            a = getattr(self, g)[k]
+            flat = a.reshape(len(self.t), -1)
+            for c in range(flat.shape[1]):
+                ax.plot(self.t, flat[:, c], label=f"[{c}]" if flat.shape[1] > 1 else None)
+            ax.set_ylabel(k, fontsize=8)
+            ax.set_title(g, fontsize=7, loc="left")
+            if 1 < flat.shape[1] <= 8:
+                ax.legend(fontsize=6, loc="best", ncol=4)
             ax.grid(alpha=0.3)
         axes[-1, 0].set_xlabel("t [s]")
         fig.tight_layout()

@@ -225,7 +225,10 @@ def test_plot_writes_a_figure(tmp_path):
     res = softarm.run(arm, lambda t, y, r: {"c": [1e4, 0]}, lambda t: t, duration=0.05, rate_hz=100)
     fig = res.plot(tmp_path / "run.png")
     assert (tmp_path / "run.png").stat().st_size > 1000
-    assert len(fig.axes) == 3
+    # one panel each: tip_pose, node_p is too large, c.input, c.tension, command c, reference
+    assert [ax.get_ylabel() for ax in fig.axes] == ["tip_pose", "c.input", "c.tension", "c", "value"]
+    with pytest.raises(KeyError, match="group/name"):
+        res.plot(names=["tip_pose"])
     with pytest.raises(ValueError, match="unknown result format"):
         res.save(tmp_path / "run.txt")
 
