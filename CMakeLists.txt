@@ -17,6 +17,7 @@ find_package(SUNDIALS REQUIRED)
 add_library(softarm_core STATIC
   cpp/src/rod_model.cpp
   cpp/src/workspace.cpp
+  cpp/src/actuators.cpp
   cpp/src/warm_start.cpp
   cpp/src/arclength.cpp
   cpp/src/arclength_lanes.cpp
@@ -68,7 +69,7 @@ endif()
 if(SOFTARM_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
-  add_executable(softarm_core_tests cpp/tests/test_core.cpp cpp/tests/test_controller.cpp cpp/tests/test_multiple_shooting.cpp)
+  add_executable(softarm_core_tests cpp/tests/test_core.cpp cpp/tests/test_controller.cpp cpp/tests/test_multiple_shooting.cpp cpp/tests/test_actuators.cpp)
   target_link_libraries(softarm_core_tests PRIVATE softarm_core GTest::gtest GTest::gtest_main)
   include(GoogleTest)
   gtest_discover_tests(softarm_core_tests)
