@@ -10,7 +10,8 @@ board, or the commanded heater input). Whether the devices are a rig or the clos
 
 Clock: the plant's time is Motive's. ``t`` is the newest frame's timestamp plus the configured
 latency, counted from :meth:`reset`; :meth:`advance` waits until the acknowledged set-point is in
-force and a frame with ``t >= until`` arrived. On the rig that paces the loop in real time at
+force and a frame with ``t >= until`` arrived, sending the held outputs again every control
+period of a longer wait (a new set-point each time, so the firmware watchdog stays fed). On the rig that paces the loop in real time at
 Motive's frame rate; against the twin on its virtual clock it runs as fast as both sides compute.
 
 Every fault (lost tracking, no or frozen frames, serial timeout, board reset or disconnect, wrong
@@ -69,6 +70,7 @@ class RigArm:
         self._latest = None
         self._t0: float | None = None
         self._await_seq: int | None = None
+        self._sent_at = 0.0
         self.frames = 0
         if open:
             self.open()
@@ -231,7 +233,11 @@ class RigArm:
                 self._counts[ch] = pa_to_setpoint_counts(v, self.config.full_scale_pa)
             else:
                 self._duty[ch] = v / w.input_per_duty
+        self._send_held()
+
+    def _send_held(self) -> None:
         self._await_seq = self.board.send_outputs(self._duty, self._counts)
+        self._sent_at = self.t
 
     def _pump(self) -> None:
         from ..drivers.pressure import adc_counts_to_pa
@@ -257,11 +263,19 @@ class RigArm:
         self.board.check_timeout()
 
     def _wait(self, done) -> None:
+        period = 1.0 / self.config.rate_hz
+        tol = 0.25 / self.config.mocap_rate_hz
         limit = time.monotonic() + self.config.frame_timeout_s
         while True:
             self._pump()
             if self._await_seq is None and done():
                 return
+            if self._await_seq is None and self.t >= self._sent_at + period - tol:
+                # A wait longer than a control period: send the held outputs again (a new
+                # set-point), so the board's watchdog stays fed and the twin's virtual clock,
+                # which advances one period per set-point, moves on.
+                self._send_held()
+                limit = time.monotonic() + self.config.frame_timeout_s
             if time.monotonic() > limit:
                 if self._await_seq is not None:
                     raise SerialTimeout(f"set-point seq {self._await_seq} not acknowledged in "

@@ -16,7 +16,9 @@ A :class:`Twin` owns a :class:`softarm.plant.SimulatedArm` and serves
 
 Clocks. ``clock="real"``: the arm is simulated against the wall clock (``lag_s`` says how far
 behind it fell). ``clock="virtual"``: the twin's time advances one control period (1 / the rig
-file's ``rate_hz``) per new set-point the board applies, as fast as the arm can be simulated,
+file's ``rate_hz``) per new set-point the board applies (a frame more when the frame that ends
+the period was dropped: the host, whose clock is Motive's, then sees the next one, as on a rig),
+as fast as the arm can be simulated,
 so a closed loop through the real protocols runs faster than real time and does not depend on
 the machine's load. With no new set-point for ``idle_s`` of wall time the clock advances anyway,
 one period per ``idle_s`` (so the board watchdog still trips, on the twin's clock, when the host
@@ -97,7 +99,7 @@ class Twin:
     """
 
     def __init__(self, arm, rig: RigConfig, *, clock: str = "virtual",
-                 heaters: Mapping[str, HeaterModel] | None = None, idle_s: float = 0.05,
+                 heaters: Mapping[str, HeaterModel] | None = None, idle_s: float = 1.0,
                  natnet_version: tuple[int, int] = (4, 1)) -> None:
         from softarm.plant import TipPoses
 
@@ -138,6 +140,7 @@ class Twin:
         self._thread: threading.Thread | None = None
         self._queue: list[tuple[float, nn.MocapFrame]] = []   # (send time, frame)
         self._frame_number = 0
+        self._last_sent_ts = -np.inf     # measurement time of the newest frame sent [s]
         self.board: SimBoard | None = None
         self.server: MotiveSimServer | None = None
         self.frames_sent = 0
@@ -170,6 +173,9 @@ class Twin:
     def start(self) -> Self:
         """Reset the arm, open the pty and the NatNet socket, start simulating. Returns self."""
         self.arm.reset()
+        # The first pose read imports scipy's rotations: do it here, not in the twin's thread
+        # while a host is already waiting for its first frame.
+        self.tips.read(self.arm)
         for h in self.heaters.values():
             reset = getattr(h, "reset", None)
             if callable(reset):
@@ -214,7 +220,6 @@ class Twin:
 
     def _run(self) -> None:
         try:
-            self._publish_frame()          # the pose at t = 0, before anything moved
             if self.clock_mode == "virtual":
                 self._run_virtual()
             else:
@@ -233,7 +238,13 @@ class Twin:
                 self._pending_periods = max(self._pending_periods - 1, 0)
             if self._stop.is_set():
                 return
-            self._advance_to(self._t + self.period)
+            target = self._t + self.period
+            self._advance_to(target)
+            # The host's clock is Motive's: it waits for a frame of the period's end. If that
+            # frame was dropped, the next one closes the period a frame later, as on the rig.
+            while (self._last_sent_ts + self.rig.mocap_latency_s < target - 0.25 * self.frame_dt
+                   and not self._stop.is_set()):
+                self._advance_to(self._t + self.frame_dt)
 
     def _run_real(self) -> None:
         wall0 = time.monotonic()
@@ -291,6 +302,7 @@ class Twin:
             _, f = self._queue.pop(0)
             self.server.publish(f)
             self.frames_sent += 1
+            self._last_sent_ts = f.timestamp_s
 
     def snapshot(self) -> dict:
         """Flat record of the twin's state: time, counters, regulator pressures [Pa]."""
