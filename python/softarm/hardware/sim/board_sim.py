@@ -149,6 +149,7 @@ class SimBoard:
         self._busy_until = 0.0                        # monotonic s: main loop still on I2C
         self._deferred: list[tuple[float, bytes]] = []  # (due, wire bytes) of held replies
         self._applied_seqs: list[int] = []
+        self._rx_hold = bytearray()                   # bytes that arrived while busy
         self._master: int | None = None
         self._slave: int | None = None
         self._thread: threading.Thread | None = None
@@ -178,6 +179,9 @@ class SimBoard:
         self.rx_stale = 0
         # a reset reloads the sketch: its watchdog period is the compiled default again
         self._watchdog_ms = self.default_watchdog_ms
+        self._rx_hold = bytearray()   # the UART buffer and pending replies are lost too
+        self._deferred = []
+        self._busy_until = 0.0
         self._last_valid = self.clock()
         self._ready_due = self.clock() + self.boot_delay_s
 
@@ -284,18 +288,6 @@ class SimBoard:
                 with self._lock:
                     self._watchdog(self.clock())
                 continue
-            wall = time.monotonic()
-            if self._deferred or wall < self._busy_until:
-                # the main loop is still writing I2C: bytes wait in the UART buffer
-                with self._lock:
-                    self._flush_deferred(wall)
-                    self._watchdog(self.clock())
-                wait = max(0.0, min(self._busy_until - wall, self.tick_s))
-                if self._deferred:
-                    wait = min(wait, max(0.0, self._deferred[0][0] - wall))
-                time.sleep(wait)
-                if wall < self._busy_until:
-                    continue
             try:
                 r, _, _ = select.select([fd], [], [], self.tick_s)
             except (OSError, ValueError):
@@ -315,15 +307,24 @@ class SimBoard:
                     else:
                         return
             now = self.clock()
+            wall = time.monotonic()
             with self._lock:
                 if self.integrate_regulator:
                     self.regulator.step(now - last)
                 last = now
+                # Replies held back by the I2C time go out at the first wake-up after it (the
+                # select tick, or the next host frame): no extra wake-ups, which a thread that
+                # shares its GIL with a fast host loop could not afford.
+                self._flush_deferred(wall)
                 if self._ready_due is not None and now >= self._ready_due:
                     self._ready_due = None
                     self._send(bp.READY, 0, self._ready_payload())
                 if data and not self._muted:
-                    self._receive(data)
+                    self._rx_hold += data
+                if self._rx_hold and wall >= self._busy_until:
+                    # the main loop is free again: handle what waited in the UART buffer
+                    held, self._rx_hold = bytes(self._rx_hold), bytearray()
+                    self._receive(held)
                 self._watchdog(now)
                 applied, self._applied_seqs = self._applied_seqs, []
             if self.on_set_point is not None:
