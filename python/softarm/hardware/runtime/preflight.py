@@ -27,7 +27,8 @@ class PreflightError(ValueError):
     """The scenario cannot run safely on these devices; the message lists every failed check."""
 
 
-def _record(check: str, ok: bool, detail: str) -> dict:
+def record(check: str, ok: bool, detail: str) -> dict:
+    """One pre-flight record: {check, ok, detail}."""
     return {"check": check, "ok": bool(ok), "detail": detail}
 
 
@@ -55,7 +56,7 @@ def check_profiles(s) -> list[dict]:
     if not ok:
         k, ch = np.unravel_index(int(np.argmax((duty > s.max_duty) | (duty < 0))), duty.shape)
         where = f"; first at t = {t[k]:.4f} s on heater channel {ch}: {duty[k, ch]:.4g}"
-    out.append(_record("heater_duty_within_limits", ok,
+    out.append(record("heater_duty_within_limits", ok,
                        f"duty in [{lo:.4g}, {hi:.4g}], allowed [0, {s.max_duty}]{where}"))
     lo, hi = float(p.min(initial=0.0)), float(p.max(initial=0.0))
     ok = lo >= 0.0 and hi <= s.max_pressure_pa
@@ -63,10 +64,10 @@ def check_profiles(s) -> list[dict]:
     if not ok:
         k, ch = np.unravel_index(int(np.argmax((p > s.max_pressure_pa) | (p < 0))), p.shape)
         where = f"; first at t = {t[k]:.4f} s on chamber {ch}: {p[k, ch]:.6g} Pa"
-    out.append(_record("pressure_within_limits", ok,
+    out.append(record("pressure_within_limits", ok,
                        f"pressure in [{lo:.6g}, {hi:.6g}] Pa, allowed [0, {s.max_pressure_pa}] "
                        f"Pa{where}"))
-    out.append(_record("pressure_limit_within_full_scale", s.max_pressure_pa <= s.full_scale_pa,
+    out.append(record("pressure_limit_within_full_scale", s.max_pressure_pa <= s.full_scale_pa,
                        f"max_pressure_pa {s.max_pressure_pa} Pa, regulator full scale "
                        f"{s.full_scale_pa} Pa"))
     return out
@@ -97,7 +98,7 @@ def check_rate(s) -> list[dict]:
     ok = bool(backlog[worst] < period_us)
     sustained = int(np.percentile(changed[1:], 90)) if len(changed) > 1 else 0
     max_rate = 1e6 / board_busy_us(max(sustained, 0), s.n_chambers)
-    return [_record("board_keeps_up_with_rate", ok,
+    return [record("board_keeps_up_with_rate", ok,
                     f"board backlog up to {backlog[worst]:.0f} us (period {period_us:.0f} us) "
                     f"at {s.rate_hz:g} Hz; {sustained} heater channels change in 90 % of cycles, "
                     f"which the board keeps up with up to {max_rate:.0f} Hz")]
@@ -106,10 +107,10 @@ def check_rate(s) -> list[dict]:
 def check_board(s, ready) -> list[dict]:
     """The board's READY matches the scenario's channels."""
     return [
-        _record("board_pressure_channels", ready.n_pressure == s.n_chambers,
+        record("board_pressure_channels", ready.n_pressure == s.n_chambers,
                 f"board has {ready.n_pressure} regulator channels, scenario uses "
                 f"{s.n_chambers} ({s.n_segments} segments x 4)"),
-        _record("board_heater_channels",
+        record("board_heater_channels",
                 all(c < ready.n_pwm for prof in s.heater for c in prof.channels),
                 f"board has {ready.n_pwm} heater channels, scenario uses "
                 f"{sorted({c for prof in s.heater for c in prof.channels})}"),
@@ -120,7 +121,7 @@ def check_bodies(body_ids: Iterable[int], models) -> list[dict]:
     """Every tracked rigid body is defined in Motive."""
     defined = {rb.id: rb.name for rb in models.rigid_bodies}
     missing = [b for b in body_ids if b not in defined]
-    return [_record("mocap_bodies_defined", not missing,
+    return [record("mocap_bodies_defined", not missing,
                     f"scenario tracks {list(body_ids)}, Motive defines "
                     f"{dict(sorted(defined.items())) or 'no rigid bodies'}"
                     + (f"; missing {missing}" if missing else ""))]

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..drivers.pressure import adc_counts_to_pa, pa_to_setpoint_counts
 from ..faults import CommandOutOfRange, Fault, MocapStale, SerialTimeout
 from ..wire.board_frames import N_PWM
 
@@ -88,7 +89,7 @@ class RigArm:
             raise ValueError("the rig file names no board port: set [rig] board or --board")
         self.board = PwmBoard(cfg.board, reply_timeout_s=cfg.serial_timeout_s).open()
         try:
-            checks = [pf._record("board_pressure_channels",
+            checks = [pf.record("board_pressure_channels",
                                  self.board.info.n_pressure == cfg.n_pressure,
                                  f"board has {self.board.info.n_pressure} regulator channels, "
                                  f"the rig file {cfg.n_pressure}")]
@@ -198,8 +199,6 @@ class RigArm:
             raise
 
     def _set_all(self, commands: Mapping[str, np.ndarray]) -> None:
-        from ..drivers.pressure import pa_to_setpoint_counts
-
         if self.board is None:
             raise RuntimeError("RigArm is not open")
         staged = {}
@@ -240,8 +239,6 @@ class RigArm:
         self._sent_at = self.t
 
     def _pump(self) -> None:
-        from ..drivers.pressure import adc_counts_to_pa
-
         self.client.poll()
         frames = self.client.drain()
         if frames:
@@ -258,8 +255,8 @@ class RigArm:
                                         f"{st.result})")
             if st.ack_seq == self._await_seq:
                 self._await_seq = None
-            self._pressure_pa = adc_counts_to_pa(np.asarray(st.pressure_adc[:self.config.n_pressure]),
-                                                 self.config.full_scale_pa)
+            adc = np.asarray(st.pressure_adc[: self.config.n_pressure])
+            self._pressure_pa = adc_counts_to_pa(adc, self.config.full_scale_pa)
         self.board.check_timeout()
 
     def _wait(self, done) -> None:
