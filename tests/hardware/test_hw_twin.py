@@ -230,3 +230,33 @@ def test_twin_check_cli_prints_the_record():
     (rec,) = json.loads(p.stdout)
     assert rec["cycles"] == 100 and rec["faults"] == []
     assert rec["nrmse_percent"] < 10.0 and rec["deadline_misses"] >= 0
+
+
+def test_rigarm_reaches_a_twin_in_another_process_by_its_addresses():
+    """`softarm twin` serves in its own process; the host only gets the addresses (as for a
+    rig: --board / --mocap), and the same RigArm + controller close the loop through them."""
+    import select
+    import time
+
+    env = dict(os.environ, PYTHONPATH=str(REPO / "python"))
+    p = subprocess.Popen([sys.executable, "-m", "softarm.cli", "twin", "--clock", "virtual",
+                          "--duration", "60"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         env=env)
+    try:
+        r, _, _ = select.select([p.stdout], [], [], 60.0)
+        assert r, "softarm twin printed no addresses"
+        info = json.loads(p.stdout.readline())
+        rig = tc.default_rig().with_addresses(board=info["board_port"], mocap=info["mocap"])
+        acts = tc.default_actuators()
+        t0 = time.monotonic()
+        with RigArm(rig, acts) as plant:
+            res = softarm.run(plant, tc.TipBendingController(acts), tc.PreviewReference(),
+                              duration=2.0, rate_hz=rig.rate_hz)
+        assert time.monotonic() - t0 < 60
+    finally:
+        p.send_signal(__import__("signal").SIGTERM)
+        p.communicate(timeout=30)
+    assert p.returncode == 0
+    x = res.measurements["tip_pose"][:, -1, 0]
+    ref = res.references["x_m"].reshape(-1)
+    assert nrmse_percent(x[25:], ref[25:]) < 5.0
