@@ -225,3 +225,25 @@ TEST(MultipleShooting, SucceedsWhereSingleShootingFails) {
   EXPECT_THROW(run(std::make_unique<ShootingSolver>()), ConvergenceError);
   EXPECT_NEAR(run(std::make_unique<AutoSolver>(ShootingOptions{}, MultipleShootingOptions{})), 0.8, 1e-9);
 }
+
+// Actuator inputs changed between steps (actuators.hpp): neither setting them nor the steps
+// that integrate them allocate, with single or multiple shooting.
+TEST(Actuators, ChangingTensionsBetweenStepsDoesNotAllocate) {
+  RodSpec spec = steel_rod(20);
+  RodModel model(spec);
+  Simulator single(model, 2e-3, 0.0);
+  Simulator multi(model, 2e-3, 0.0, std::make_unique<MultipleShootingSolver>());
+  for (Simulator* s : {&single, &multi}) {
+    const int a = s->workspace().actuators.add(model, 0.0, 0.25, {Eigen::Vector2d(5e-4, 0), Eigen::Vector2d(0, 5e-4)});
+    double T[2] = {-0.5, 0.2};
+    s->workspace().actuators.set_tensions(a, T, 2);
+    for (int i = 0; i < 3; ++i) s->step();
+    const long before = g_allocs.load();
+    for (int i = 0; i < 5; ++i) {
+      T[0] = -0.5 - 0.1 * i;
+      s->workspace().actuators.set_tensions(a, T, 2);
+      s->step();
+    }
+    EXPECT_EQ(g_allocs.load() - before, 0);
+  }
+}

@@ -416,16 +416,24 @@ def _sample_reference(reference, t: float):
     return reference  # a constant
 
 
-def _as_record(x) -> dict[str, np.ndarray]:
-    """A reference, measurement or command as a flat dict of arrays (for RunResult)."""
+def _numeric(what: str, key: str, v) -> np.ndarray:
+    a = np.asarray(v)
+    if a.dtype.kind not in "biuf":
+        raise TypeError(f"{what} {key!r} is not numeric ({a.dtype}); a RunResult records numeric "
+                        "arrays (log text elsewhere, e.g. in RunResult.meta)")
+    return a.astype(float)
+
+
+def _as_record(x, what: str) -> dict[str, np.ndarray]:
+    """A reference, measurement or command as a flat dict of float arrays (for RunResult)."""
     if x is None:
         return {}
     if is_dataclass(x) and not isinstance(x, type):
-        return {f.name: np.asarray(getattr(x, f.name)) for f in fields(x)
+        return {f.name: _numeric(what, f.name, getattr(x, f.name)) for f in fields(x)
                 if getattr(x, f.name) is not None}
     if isinstance(x, Mapping):
-        return {str(k): np.asarray(v, dtype=float) for k, v in x.items()}
-    return {"value": np.asarray(x, dtype=float)}
+        return {str(k): _numeric(what, str(k), v) for k, v in x.items()}
+    return {"value": _numeric(what, "value", x)}
 
 
 class _LoopProgress:
@@ -517,9 +525,9 @@ def run(plant: Plant, controller: Callable | None, reference=None, duration: flo
                 u = {}
             plant.apply(u)
             ts.append(tk)
-            meas.append(_as_record(y))
-            cmds.append(_as_record(u))
-            refs.append(_as_record(r))
+            meas.append(_as_record(y, "measurement"))
+            cmds.append(_as_record(u, "command"))
+            refs.append(_as_record(r, "reference"))
             for rec in recorders:
                 rec(tk, y, u, r)
             plant.advance(t0 + (k + 1) * period)
@@ -528,7 +536,7 @@ def run(plant: Plant, controller: Callable | None, reference=None, duration: flo
                 misses += 1
             if bar:
                 bar.update((k + 1) * period, k + 1, misses)
-        final = _as_record(plant.measure())
+        final = _as_record(plant.measure(), "measurement")
     finally:
         if bar:
             bar.update(len(ts) * period, len(ts), misses, force=True)

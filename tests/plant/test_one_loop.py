@@ -260,3 +260,9 @@ def test_reset_resets_plant_and_controller():
     assert c.resets == 1
     softarm.run(arm, c, duration=0.0, rate_hz=100)
     assert arm.t == 0.0 and np.all(arm.inputs["c"] == 0)
+
+
+def test_non_numeric_records_are_refused_by_name():
+    arm = SimulatedArm(rod(), [], dt=1e-2)
+    with pytest.raises(TypeError, match="reference 'mode' is not numeric"):
+        softarm.run(arm, None, lambda t: {"mode": "hold"}, duration=0.02, rate_hz=100)
