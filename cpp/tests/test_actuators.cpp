@@ -135,6 +135,24 @@ TEST_P(ActuatorStatics, PartialSpanLeavesTheRestStraight) {
   EXPECT_LT((ws.cur.p[N] - tip).norm(), 1e-8 * kL);
 }
 
+// Actuator loads scale with the static solver's continuation like every load: a continuation
+// solve reaches the same arc, and reset() gives the undeformed rod with the actuators on.
+TEST_P(ActuatorStatics, ContinuationAndResetScaleTheActuators) {
+  const int N = 10;
+  RodModel model(soft_rod(N));
+  Simulator sim(model, 1e-3, 0.0, make_solver(GetParam()));
+  Workspace& ws = sim.workspace();
+  const int a = ws.actuators.add(model, 0.0, kL, {Eigen::Vector2d(0.005, 0)});
+  const double T = -20.0;  // about 2.5 rad over the rod
+  ws.actuators.set_tensions(a, &T, 1);
+  sim.solve_static(8);
+  const double k = T * 0.005 / (kE * kI);
+  EXPECT_NEAR(ws.cur.u[N].y(), k, 1e-9 * std::abs(k));
+  sim.reset();
+  for (int j = 0; j <= N; ++j) EXPECT_LT(ws.cur.u[j].norm(), 1e-12) << "node " << j;
+  EXPECT_LT((ws.cur.p[N] - Vec3(0, 0, kL)).norm(), 1e-12);
+}
+
 INSTANTIATE_TEST_SUITE_P(SingleAndMultipleShooting, ActuatorStatics, ::testing::Bool(),
                          [](const ::testing::TestParamInfo<bool>& i) {
                            return i.param ? std::string("multiple") : std::string("single");

@@ -135,3 +135,22 @@ def test_contractile_inverse_wrench_round_trip():
     T = el.inverse_wrench(-1.0, 0.001, -0.002)
     F, M = el.wrench(T)
     np.testing.assert_allclose([F[2], M[0], M[1]], [-1.0, 0.001, -0.002], atol=1e-12)
+
+
+def test_two_segments_with_opposite_chambers_make_an_s_curve():
+    """Adjacent spans sharing a node: the proximal arc, then the distal arc of opposite
+    curvature in the frame where the first one ends."""
+    N, r, area, p = 20, 0.005, 2e-5, 2e5
+    segs = [PneumaticChambers("s0", (0.0, L / 2), [[r, 0.0]], area, pressure_range=(0, 1e6)),
+            PneumaticChambers("s1", (L / 2, L), [[-r, 0.0]], area, pressure_range=(0, 1e6))]
+    arm = SimulatedArm(rod(N), segs, dt=1e-3)
+    arm.apply({"s0": [p], "s1": [p]})
+    arm.solve_static(2)
+    k, eps = -p * area * r / (E * I), p * area / (E * A)
+    np.testing.assert_allclose(arm.simulator.u[: N // 2, 1], k, rtol=1e-9)
+    np.testing.assert_allclose(arm.simulator.u[N // 2:, 1], -k, rtol=1e-9)
+    th = k * L / 2
+    Ry = np.array([[np.cos(th), 0, np.sin(th)], [0, 1, 0], [-np.sin(th), 0, np.cos(th)]])
+    tip = arc_tip(k, eps, L / 2) + Ry @ arc_tip(-k, eps, L / 2)
+    assert np.linalg.norm(arm.simulator.p[-1] - tip) < 1e-8 * L
+    np.testing.assert_allclose(arm.simulator.R[-1], np.eye(3), atol=1e-9)  # tangent restored
