@@ -380,14 +380,19 @@ class SimulatedArm:
             for after in self.after_step_hooks:
                 after()
 
-    def solve_static(self, continuation_steps: int = 1) -> None:
-        """Static equilibrium under the held inputs (force models evaluated with dt = inf)."""
+    def solve_static(self, continuation_steps: int | None = None, **options):
+        """Static equilibrium under the held inputs (force models evaluated with dt = inf); the
+        arm is then at rest. ``continuation_steps`` and ``options`` go to
+        :meth:`softarm.simulator.Simulator.solve_static` (None: its default continuation); the
+        actuators are raised with the other loads. Returns what that returns."""
         core = self.simulator.core
         for a in self.actuators:
             T = a.tensions(self.inputs[a.name], np.inf)
             self.tensions[a.name] = T
             core.set_actuator_tensions(self._index[a.name], T)
-        self.simulator.solve_static(continuation_steps)
+        if continuation_steps is None:
+            return self.simulator.solve_static(**options)
+        return self.simulator.solve_static(continuation_steps, **options)
 
     def measure(self) -> dict[str, np.ndarray]:
         """Readings of every sensor, plus ``"t"`` (0-d array, [s])."""
