@@ -89,7 +89,7 @@ def test_regulator_dynamics_of_the_twin():
     """A pressure step through the board protocol: the twin's chamber pressure follows
     tau dp/dt = p_d - p on its virtual clock; the board reads it back with 10-bit resolution."""
     rig = _rig(noise_m=0.0, dropout=0.0, latency_s=0.0)
-    with Twin(tc.default_arm(), rig) as twin, PwmBoard(twin.board_port) as board:
+    with Twin(tc.default_arm(), rig) as twin, PwmBoard(twin.board_port, reply_timeout_s=0.5) as board:
         p_d = 1.2e5
         counts = pa_to_setpoint_counts(np.full(8, p_d), rig.full_scale_pa)
         p_set = counts[0] * rig.full_scale_pa / 4095          # 12-bit set-point
@@ -113,7 +113,7 @@ def test_regulator_dynamics_of_the_twin():
 
 def test_mocap_noise_latency_and_dropouts():
     rig = _rig(noise_m=1e-3, latency_s=0.03, dropout=0.2, seed=7)
-    with Twin(tc.default_arm(), rig) as twin, PwmBoard(twin.board_port) as board:
+    with Twin(tc.default_arm(), rig) as twin, PwmBoard(twin.board_port, reply_timeout_s=0.5) as board:
         client = NatNetClient(command_port=int(twin.mocap_address.rsplit(":", 1)[1]))
         client.connect()
         try:
@@ -189,7 +189,7 @@ def test_heater_hook_drives_a_contractile_actuator():
 
 def test_twin_watchdog_runs_on_its_clock_when_the_host_goes_silent():
     rig = _rig(noise_m=0.0, dropout=0.0)
-    with Twin(tc.default_arm(), rig, idle_s=0.01) as twin, PwmBoard(twin.board_port) as board:
+    with Twin(tc.default_arm(), rig, idle_s=0.01) as twin, PwmBoard(twin.board_port, reply_timeout_s=0.5) as board:
         import time
 
         board.set_outputs(np.zeros(16), pa_to_setpoint_counts(np.full(8, 5e4)))
