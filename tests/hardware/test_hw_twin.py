@@ -260,3 +260,17 @@ def test_rigarm_reaches_a_twin_in_another_process_by_its_addresses():
     x = res.measurements["tip_pose"][:, -1, 0]
     ref = res.references["x_m"].reshape(-1)
     assert nrmse_percent(x[25:], ref[25:]) < 5.0
+
+
+def test_rigarm_refuses_a_rate_the_board_cannot_keep():
+    from softarm.hardware.runtime.preflight import PreflightError
+
+    d = json.loads(json.dumps(tc.DEFAULT_RIG))
+    d["rig"]["rate_hz"] = 500
+    d["actuator"].append({"name": "heaters", "device": "heater", "channels": list(range(16))})
+    with pytest.raises(PreflightError, match="16 heater channels .* keeps up to 451 Hz"):
+        RigArm(parse_rig(d).with_addresses(board="/dev/null"))
+    d["rig"]["rate_hz"] = 400
+    with pytest.raises(Exception) as e:       # passes the rate check, then finds no board
+        RigArm(parse_rig(d).with_addresses(board="/dev/ttySOFTARM_MISSING"))
+    assert "does not exist" in str(e.value)

@@ -104,6 +104,19 @@ def check_rate(s) -> list[dict]:
                     f"which the board keeps up with up to {max_rate:.0f} Hz")]
 
 
+def check_rig_rate(rig) -> list[dict]:
+    """A rig file's control rate against the board: every wired heater channel may change
+    each cycle (a controller's commands are not known in advance), so the board's budget for
+    all of them must fit in one period."""
+    n = sum(len(w.channels) for w in rig.actuators if w.device == "heater")
+    busy = board_busy_us(n, rig.n_pressure)
+    period_us = 1e6 / rig.rate_hz
+    return [record("board_keeps_up_with_rate", busy <= period_us,
+                   f"{n} heater channels changing each cycle keep the board busy {busy:.0f} us; "
+                   f"period {period_us:.0f} us at {rig.rate_hz:g} Hz (the board keeps up to "
+                   f"{1e6 / busy:.0f} Hz)")]
+
+
 def check_board(s, ready) -> list[dict]:
     """The board's READY matches the scenario's channels."""
     return [

@@ -87,6 +87,7 @@ class RigArm:
         cfg = self.config
         if not cfg.board:
             raise ValueError("the rig file names no board port: set [rig] board or --board")
+        pf.raise_if_failed(pf.check_rig_rate(cfg))
         self.board = PwmBoard(cfg.board, reply_timeout_s=cfg.serial_timeout_s).open()
         try:
             checks = [pf.record("board_pressure_channels",
