@@ -288,13 +288,8 @@ class SimBoard:
                 with self._lock:
                     self._watchdog(self.clock())
                 continue
-            timeout = self.tick_s
-            if self._deferred or self._rx_hold:
-                # wake up once when the held reply is due (or the I2C writes are done)
-                due = self._deferred[0][0] if self._deferred else self._busy_until
-                timeout = min(timeout, max(0.0, due - time.monotonic()))
             try:
-                r, _, _ = select.select([fd], [], [], timeout)
+                r, _, _ = select.select([fd], [], [], self.tick_s)
             except (OSError, ValueError):
                 continue  # closed by unplug() meanwhile
             data = b""
@@ -317,9 +312,9 @@ class SimBoard:
                 if self.integrate_regulator:
                     self.regulator.step(now - last)
                 last = now
-                # Replies held back by the I2C time go out when due: one wake-up per held reply
-                # and no sleeping in between, which a thread that shares its GIL with a fast
-                # host loop could not afford.
+                # Replies held back by the I2C time go out at the first wake-up after it (the
+                # select tick, or the next host frame): no extra wake-ups, which a thread that
+                # shares its GIL with a fast host loop could not afford.
                 self._flush_deferred(wall)
                 if self._ready_due is not None and now >= self._ready_due:
                     self._ready_due = None
