@@ -46,8 +46,8 @@ def test_closed_loop_through_the_twin_tracks_a_reference():
     """End to end: the controller reads NatNet frames and writes SET_OUTPUTS through RigArm;
     the twin's regulators and arm respond on the virtual clock."""
     rec = tc.run_check(duration_s=4.0)
+    assert rec["faults"] == [] and rec["twin_error"] is None, rec
     res = rec.pop("result")
-    assert rec["faults"] == [] and rec["twin_error"] is None
     assert rec["cycles"] == 200
     # one set-point per cycle plus RigArm.reset's, each one control period of twin time
     assert rec["twin_set_points"] == 201
