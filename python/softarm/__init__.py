@@ -22,6 +22,11 @@ _LAZY = {
     "metrics": ("softarm.metrics", None),
     "plotting": ("softarm.plotting", None),
     "TrackingController": ("softarm.control.controller", "TrackingController"),
+    "run": ("softarm.plant", "run"),
+    "SimulatedArm": ("softarm.plant", "SimulatedArm"),
+    "Environment": ("softarm.plant", "Environment"),
+    "RunResult": ("softarm.run_result", "RunResult"),
+    "actuators": ("softarm.actuators", None),
 }
 
 __all__ = ["__version__", *_LAZY]

@@ -16,6 +16,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sim-devices": ("softarm.hardware.cli:sim_devices_main", "start simulated lab devices"),
     "record": ("softarm.hardware.cli:record_main", "record an experiment from a scenario file"),
     "sweep": ("softarm.sweep.cli:main", "run a parameter sweep / Monte-Carlo study on Dask"),
+    "log": ("softarm.hardware.cli:log_main", "experiment log tools (recover a killed log)"),
+    "twin": ("softarm.hardware.sim.twin_cli:main", "closed-loop digital twin of the rig"),
 }
 
 REPRODUCE: dict[str, tuple[str, str]] = {
