@@ -7,6 +7,8 @@
    for a chamber over the whole rod and over its proximal half, BDF2 (alpha 0) and alpha -0.45:
    the difference to the dt = 0.5 ms run at dt = 4, 2, 1 ms. A span end inside the rod should
    not lower the order.
+3. The other boundary-value solvers of the build against multiple shooting with the span end
+   inside the rod and without (``span_end_solvers``).
 
     python bench/bench_actuators.py [--blocks 7] [--steps 300]
 """
@@ -89,12 +91,42 @@ def convergence() -> list[dict]:
     return rows
 
 
+def span_end_solvers() -> list[dict]:
+    """Tip difference to multiple shooting of the other boundary-value solvers (those this build
+    has) under 100 kPa for 50 ms on a chamber at 5 mm over half the rod or the whole rod
+    (tau 20 ms, dt 0.5 ms), at N = 20, 40, 80: an interior span end must not lower the order."""
+    rows = []
+    for span_name, span in (("proximal_half", (0, L / 2)), ("whole_rod", (0, L))):
+        for N in (20, 40, 80):
+            rod = Rod(length=L, N=N, E=1e6, G=1e6 / 3, density=1000.0, radius=0.01, tau=0.02)
+            tips = {}
+            for solver in ("multiple_shooting", "shooting", "collocation", "collocation_trapezoidal"):
+                ch = PneumaticChambers("c", span, [[0.005, 0]], 2e-5, pressure_range=(0, 1e6))
+                try:
+                    arm = SimulatedArm(rod, [ch], sensors=[TipPoses(at=[L])], dt=5e-4, solver=solver)
+                except ValueError:
+                    continue  # not a solver of this build
+                try:
+                    res = softarm.run(arm, lambda t, y, r: {"c": [1e5]}, None, duration=0.05,
+                                      rate_hz=1000)
+                except RuntimeError:  # ConvergenceError
+                    continue
+                tips[solver] = res.final_measurement["tip_pose"][0, :3]
+            for solver, tip in tips.items():
+                if solver != "multiple_shooting":
+                    rows.append({"bench": "actuator_span_end_solvers", "span": span_name, "N": N,
+                                 "solver": solver, "tip_x_m": float(tips["multiple_shooting"][0]),
+                                 "tip_difference_to_multiple_shooting_m":
+                                     float(np.linalg.norm(tip - tips["multiple_shooting"]))})
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--blocks", type=int, default=7)
     ap.add_argument("--steps", type=int, default=300)
     a = ap.parse_args()
-    print(json.dumps(cost(a.blocks, a.steps) + convergence(), indent=1))
+    print(json.dumps(cost(a.blocks, a.steps) + convergence() + span_end_solvers(), indent=1))
 
 
 if __name__ == "__main__":
