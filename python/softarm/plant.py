@@ -53,7 +53,9 @@ class Plant(Protocol):
 
     ``t`` is the plant's time [s]. ``apply`` holds actuator inputs (name -> array, SI units) until
     the next ``apply``; ``advance(until)`` simulates (virtual clock) or waits (real time) until
-    ``t >= until``; ``measure`` returns the latest readings, always with key ``"t"``.
+    ``t >= until``; ``measure`` returns the latest readings, always with key ``"t"``. A plant on
+    a real-time clock sets ``realtime = True`` (optional attribute, default False): :func:`run`
+    then counts deadline misses.
     """
 
     t: float
@@ -206,7 +208,7 @@ def _nodes_at(rod: Rod, s, what: str) -> np.ndarray:
 
 # ----- the simulated arm ----------------------------------------------------------------------
 class SimulatedArm:
-    """A :class:`Plant` over the C++ core: a rod with actuators, in an environment, with sensors.
+    """A :class:`Plant` over the C++ core (virtual clock: ``realtime = False``): a rod with actuators, in an environment, with sensors.
 
     Parameters
     ----------
@@ -295,6 +297,8 @@ class SimulatedArm:
         self.tensions: dict[str, np.ndarray] = {}
         self.saturated: dict[str, np.ndarray] = {}
         self._rest_inputs()
+
+    realtime = False
 
     def _add(self, a: SegmentActuator) -> None:
         if not isinstance(a, SegmentActuator):
@@ -497,7 +501,8 @@ def run(plant: Plant, controller: Callable | None, reference=None, duration: flo
     RunResult
         ``t`` (K,) sample times [s], ``measurements``, ``commands``, ``references``: dicts of
         arrays (K, ...); ``final_measurement`` after the last advance. A deadline miss is a
-        cycle whose wall time exceeded the period (meaningful for real-time plants only).
+        cycle whose wall time exceeded the period, counted for plants with ``realtime = True``
+        only (on a virtual clock a cycle may take any wall time).
     """
     if not (np.isfinite(duration) and duration >= 0):
         raise ValueError(f"duration must be >= 0 [s], got {duration}")
@@ -513,6 +518,7 @@ def run(plant: Plant, controller: Callable | None, reference=None, duration: flo
             ctl_reset()
     period = 1.0 / rate_hz
     K = int(round(duration * rate_hz))
+    realtime = bool(getattr(plant, "realtime", False))
     t0 = float(plant.t)
     ts, meas, cmds, refs = [], [], [], []
     misses = 0
@@ -537,7 +543,7 @@ def run(plant: Plant, controller: Callable | None, reference=None, duration: flo
                 rec(tk, y, u, r)
             plant.advance(t0 + (k + 1) * period)
             cycle_s[k] = _time.perf_counter() - c0
-            if cycle_s[k] > period:
+            if realtime and cycle_s[k] > period:
                 misses += 1
             if bar:
                 bar.update((k + 1) * period, k + 1, misses)
@@ -550,7 +556,8 @@ def run(plant: Plant, controller: Callable | None, reference=None, duration: flo
             close = getattr(rec, "close", None)
             if callable(close):
                 close()
-    info = {"rate_hz": rate_hz, "duration_s": duration, "cycles": K, "deadline_misses": misses,
+    info = {"rate_hz": rate_hz, "duration_s": duration, "cycles": K, "realtime": realtime,
+            "deadline_misses": misses,
             "wall_time_s": _time.perf_counter() - wall0,
             "median_cycle_us": float(np.median(cycle_s) * 1e6) if K else 0.0,
             "plant": type(plant).__name__, "controller": type(controller).__name__}

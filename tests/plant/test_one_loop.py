@@ -42,6 +42,7 @@ def test_run_samples_on_a_virtual_clock():
     np.testing.assert_allclose(res.commands["c"], [[1e4, 0]] * 5)
     assert res.measurements["tip_pose"].shape == (5, 1, 7)
     assert res.meta["cycles"] == 5 and res.meta["plant"] == "SimulatedArm"
+    assert res.meta["realtime"] is False and res.meta["deadline_misses"] == 0
     # the held input reached the core: the tension sensor shows -p A after the first sample
     np.testing.assert_allclose(res.measurements["c.tension"][1:, 0], -1e4 * 2e-5)
 
@@ -266,3 +267,32 @@ def test_non_numeric_records_are_refused_by_name():
     arm = SimulatedArm(rod(), [], dt=1e-2)
     with pytest.raises(TypeError, match="reference 'mode' is not numeric"):
         softarm.run(arm, None, lambda t: {"mode": "hold"}, duration=0.02, rate_hz=100)
+
+
+def test_deadline_misses_are_counted_for_real_time_plants():
+    class SlowClock:
+        """A plant on a real-time clock whose advance overruns every other period."""
+
+        realtime = True
+
+        def __init__(self):
+            self.t, self.n = 0.0, 0
+
+        def reset(self):
+            self.t, self.n = 0.0, 0
+
+        def apply(self, commands):
+            pass
+
+        def advance(self, until):
+            import time
+
+            self.n += 1
+            time.sleep(0.08 if self.n % 2 else 0.0)
+            self.t = until
+
+        def measure(self):
+            return {"t": np.asarray(self.t)}
+
+    res = softarm.run(SlowClock(), None, duration=0.2, rate_hz=20)  # 50 ms periods
+    assert res.meta["realtime"] is True and res.meta["deadline_misses"] == 2
