@@ -11,7 +11,7 @@ import sys
 import time
 from dataclasses import dataclass
 
-from softarm.sweep.progress import Progress
+from softarm.progress import Progress
 from softarm.sweep.registry import check_parameters, lookup, resolve
 from softarm.sweep.spec import SweepSpec
 from softarm.sweep.store import ResultStore

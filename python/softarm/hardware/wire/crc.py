@@ -7,27 +7,15 @@ This is the CRC that avr-libc's ``_crc_xmodem_update`` computes byte by byte, so
 
 from __future__ import annotations
 
-
-def _make_table() -> tuple[int, ...]:
-    table = []
-    for byte in range(256):
-        crc = byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-            crc &= 0xFFFF
-        table.append(crc)
-    return tuple(table)
-
-
-_TABLE = _make_table()
+import binascii
 
 
 def crc16_xmodem(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
-    """CRC-16/XMODEM of ``data``, continuing from ``crc`` (0 to start). Returns an int in [0, 65535]."""
-    table = _TABLE
-    for b in bytes(data):
-        crc = ((crc << 8) & 0xFF00) ^ table[((crc >> 8) ^ b) & 0xFF]
-    return crc
+    """CRC-16/XMODEM of ``data``, continuing from ``crc`` (0 to start). Returns an int in [0, 65535].
+
+    ``binascii.crc_hqx`` is exactly this CRC (poly 0x1021, MSB first, no final xor), in C.
+    """
+    return binascii.crc_hqx(data, crc)
 
 
 def crc16_xmodem_bitwise(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
