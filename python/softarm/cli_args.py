@@ -9,18 +9,23 @@ from __future__ import annotations
 import argparse
 import math
 
-__all__ = ["at_least", "in_range", "parser", "positive_float", "positive_int"]
+__all__ = ["at_least", "in_range", "parser", "port", "positive_float", "positive_int"]
 
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
     """Defaults in the help, descriptions as written (docstrings without RST markup)."""
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):
+        """One line naming the bad argument and what is allowed (no usage block), exit 2."""
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def parser(prog: str, description: str | None = None) -> argparse.ArgumentParser:
     """An ``ArgumentParser`` for ``softarm <prog>`` with defaults shown and markup stripped."""
     text = (description or "").replace("``", "")
-    return argparse.ArgumentParser(prog=f"softarm {prog}", description=text,
-                                   formatter_class=_HelpFormatter)
+    return _Parser(prog=f"softarm {prog}", description=text, formatter_class=_HelpFormatter)
 
 
 def _number(kind, text: str):
@@ -68,3 +73,11 @@ def in_range(low: float, high: float, *, open_low: bool = False):
         return value
     check.__name__ = f"number in [{low}, {high}]"
     return check
+
+
+def port(text: str) -> int:
+    """argparse type: a TCP/UDP port in [0, 65535] (0: any free port)."""
+    value = _number(int, text)
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a port in [0, 65535], got {text}")
+    return value

@@ -14,7 +14,8 @@ amplitudes but the hydrogel's extension reference (10x would make v_z negative).
 
 from __future__ import annotations
 
-import argparse
+
+from softarm.cli_args import parser
 import json
 import os
 import sys
@@ -485,7 +486,7 @@ def _table(records: list[dict]) -> str:
 
 def main(argv: list[str]) -> int:
     """Entry point of ``softarm reproduce cosserat-tracking``; returns the exit code."""
-    ap = argparse.ArgumentParser(prog="softarm reproduce cosserat-tracking", description=__doc__.split("\n")[0])
+    ap = parser("reproduce cosserat-tracking", __doc__.split("\n")[0])
     ap.add_argument("--out", default="out/cosserat-tracking", help="output folder for figures and JSON")
     ap.add_argument("--json", action="store_true", help="print the records as JSON on stdout")
     ap.add_argument("--quick", action="store_true", help="short runs, small N (smoke test)")

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import argparse
+
+from softarm.cli_args import parser
 import json
 import sys
 
@@ -10,7 +11,7 @@ from softarm import validation
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="softarm validate", description=__doc__)
+    ap = parser("validate", __doc__)
     ap.add_argument("--json", action="store_true", help="print the rows as JSON")
     ap.add_argument("--quick", action="store_true", help="skip the dynamic frequency case")
     args = ap.parse_args(argv)

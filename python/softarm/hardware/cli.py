@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import argparse
+
+from softarm.cli_args import parser, port, positive_float, positive_int
 import json
 import signal
 import sys
@@ -12,26 +13,27 @@ import threading
 def sim_devices_main(argv: list[str]) -> int:
     """Start simulated devices and print their endpoints as one JSON line; run until
     SIGINT/SIGTERM or ``--duration`` seconds. Returns the exit code."""
-    ap = argparse.ArgumentParser(prog="softarm sim-devices",
-                                 description="Start the simulated lab devices on this host.")
+    ap = parser("sim-devices", "Start the simulated lab devices on this host.")
     ap.add_argument("--no-board", action="store_true", help="no simulated PWM/regulator board")
-    ap.add_argument("--n-pressure", type=int, default=8, help="regulator channels (default 8)")
-    ap.add_argument("--watchdog-ms", type=int, default=150, help="board watchdog (ms)")
+    ap.add_argument("--n-pressure", type=positive_int, default=8, help="regulator channels")
+    ap.add_argument("--watchdog-ms", type=positive_int, default=150, help="board watchdog [ms]")
     ap.add_argument("--no-mocap", action="store_true", help="no simulated Motive server")
-    ap.add_argument("--mocap-rate", type=float, default=240.0, help="frames per second")
-    ap.add_argument("--natnet-version", default="4.1", help="3.0, 3.1, 4.0 or 4.1")
-    ap.add_argument("--bodies", type=int, default=2, help="rigid bodies (segment tips)")
-    ap.add_argument("--interface", default="127.0.0.1", help="IP to serve on (default loopback)")
-    ap.add_argument("--command-port", type=int, default=1510, help="NatNet command port "
+    ap.add_argument("--mocap-rate", type=positive_float, default=240.0, help="frames per second")
+    ap.add_argument("--natnet-version", default="4.1", choices=["3.0", "3.1", "4.0", "4.1"],
+                    help="NatNet protocol version")
+    ap.add_argument("--bodies", type=positive_int, default=2, help="rigid bodies (segment tips)")
+    ap.add_argument("--interface", default="127.0.0.1", help="IP to serve on")
+    ap.add_argument("--command-port", type=port, default=1510, help="NatNet command port "
                     "(0 = any free port)")
     ap.add_argument("--multicast", action="store_true", help="stream frames by multicast")
-    ap.add_argument("--multicast-group", default="239.255.42.99")
-    ap.add_argument("--data-port", type=int, default=1511)
+    ap.add_argument("--multicast-group", default="239.255.42.99", help="multicast address")
+    ap.add_argument("--data-port", type=port, default=1511, help="NatNet data port")
     ap.add_argument("--replay", default=None, metavar="LOG.mcap",
                     help="stream the motion-capture frames of a recorded log instead of the "
                          "simulated arm (at --mocap-rate)")
     ap.add_argument("--camera", action="store_true", help="also serve a simulated MJPEG camera")
-    ap.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    ap.add_argument("--duration", type=positive_float, default=None,
+                    help="stop after this many seconds (default: run until stopped)")
     args = ap.parse_args(argv)
 
     from contextlib import ExitStack
@@ -106,18 +108,17 @@ def record_main(argv: list[str]) -> int:
     state, reason in the log), 2 set-up or pre-flight error (nothing switched on), 128 + signal
     number when SIGINT / SIGTERM stopped it (rig put in its safe state, reason in the log).
     """
-    ap = argparse.ArgumentParser(prog="softarm record",
-                                 description="Run a scenario and log it to MCAP.")
+    ap = parser("record", "Run a scenario and log it to MCAP.")
     ap.add_argument("scenario", help="scenario file (.toml or .json)")
     ap.add_argument("--out", default=None, help="MCAP file (default: the scenario's log)")
-    ap.add_argument("--duration", type=float, default=None, help="override duration_s")
+    ap.add_argument("--duration", type=positive_float, default=None, help="override duration_s")
     ap.add_argument("--board", default=None,
                     help="serial port of the board, overrides [devices] board")
     ap.add_argument("--mocap", default=None,
                     help="Motive host[:command_port], overrides [devices] mocap")
     ap.add_argument("--dry-run", action="store_true",
                     help="connect, run the pre-flight checks, switch nothing on, print them")
-    ap.add_argument("--flush-interval", type=float, default=0.5,
+    ap.add_argument("--flush-interval", type=positive_float, default=0.5,
                     help="close an MCAP chunk at least this often (s)")
     ap.add_argument("--progress", action="store_true",
                     help="print {\"flushed_messages\": N} after each chunk reaches the disk")
@@ -178,7 +179,7 @@ def record_main(argv: list[str]) -> int:
 def log_main(argv: list[str]) -> int:
     """``softarm log recover IN.mcap OUT.mcap``: rewrite a log cut short (killed writer) as a
     complete MCAP file that standard readers open. Prints a JSON record."""
-    ap = argparse.ArgumentParser(prog="softarm log", description="Experiment log tools.")
+    ap = parser("log", "Experiment log tools.")
     sub = ap.add_subparsers(dest="action", required=True)
     rec = sub.add_parser("recover", help="make a killed log readable by standard MCAP readers")
     rec.add_argument("log", help="the MCAP log (possibly cut short)")

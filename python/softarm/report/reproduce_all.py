@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import argparse
+
+from softarm.cli_args import in_range, parser, positive_float
 import json
 import os
 import shlex
@@ -16,7 +17,7 @@ def main(argv: list[str]) -> int:
     from softarm.cli import REPRODUCE
     from softarm.report import build, compare, render, sections
 
-    ap = argparse.ArgumentParser(prog="softarm reproduce all", description=__doc__.split("\n")[0])
+    ap = parser("reproduce all", __doc__.split("\n")[0])
     ap.add_argument("--out", default="out/report", help="report folder (index.html, report.json, "
                     "report.md, sections/NAME/)")
     ap.add_argument("--quick", action="store_true", help="the sections' quick variants, where "
@@ -27,9 +28,9 @@ def main(argv: list[str]) -> int:
                     help="do not run this section (it is reported as skipped unless saved)")
     ap.add_argument("--rebuild", action="store_true",
                     help="run nothing: rebuild the report from the saved JSON in --out")
-    ap.add_argument("--tolerance", type=float, default=compare.DEFAULT_TOLERANCE,
+    ap.add_argument("--tolerance", type=in_range(0.0, 10.0), default=compare.DEFAULT_TOLERANCE,
                     help="relative difference still counted as reproduced (default 0.10)")
-    ap.add_argument("--timeout", type=float, default=None,
+    ap.add_argument("--timeout", type=positive_float, default=None,
                     help="per-section time limit in s (default 900 with --quick, else 14400)")
     ap.add_argument("--no-errata-tests", action="store_true",
                     help="list the errata tests without running them")

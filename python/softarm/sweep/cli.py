@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import argparse
+
+from softarm.cli_args import parser, positive_int
 import json
 import sys
 
@@ -11,15 +12,14 @@ def main(argv: list[str]) -> int:
     """Entry point of ``softarm sweep``; returns the exit code (1 if any task failed)."""
     from softarm.sweep.registry import STUDIES
 
-    ap = argparse.ArgumentParser(
-        prog="softarm sweep", description="Run a parameter sweep or Monte-Carlo study on Dask.",
-        epilog="registered studies: " + ", ".join(f"{s.name} ({s.description})"
+    ap = parser("sweep", "Run a parameter sweep or Monte-Carlo study on Dask.")
+    ap.epilog = ("registered studies: " + ", ".join(f"{s.name} ({s.description})"
                                                   for s in STUDIES.values()))
     ap.add_argument("spec", help="TOML sweep specification")
     ap.add_argument("--scheduler", default=None,
                     help="Dask scheduler tcp://host:port (default: $SOFTARM_DASK_SCHEDULER, "
                          "else a LocalCluster)")
-    ap.add_argument("--workers", type=int, default=None,
+    ap.add_argument("--workers", type=positive_int, default=None,
                     help="LocalCluster worker processes (default: spec 'workers', else one per core)")
     ap.add_argument("--serial", action="store_true", help="run in this process, without Dask")
     ap.add_argument("--output", default=None, help="override the spec's Parquet output path")

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import argparse
+
+from softarm.cli_args import parser, positive_float
 import json
 import signal
 import sys
@@ -27,7 +28,7 @@ def main(argv: list[str]) -> int:
     """Start the twin and print its device addresses as one JSON line (then serve until
     SIGINT / SIGTERM or ``--duration``), or with ``--check`` run a short closed loop through it
     and print what happened. Exit 0, or 1 when the check saw a fault, 2 on a set-up error."""
-    ap = argparse.ArgumentParser(prog="softarm twin", description=__doc__)
+    ap = parser("twin", __doc__)
     ap.add_argument("--rig", default=None, help="rig file (.toml / .json); default: the "
                     "reference two-segment arm's (examples/rigs/twin_two_segment.toml)")
     ap.add_argument("--arm", default=None, metavar="MODULE:FUNCTION",
@@ -35,7 +36,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--clock", choices=["virtual", "real"], default=None,
                     help="virtual: one control period per set-point (default for --check); "
                          "real: against the wall clock (default when serving)")
-    ap.add_argument("--duration", type=float, default=None,
+    ap.add_argument("--duration", type=positive_float, default=None,
                     help="serve this long (s), or the check's length (default 4 s)")
     ap.add_argument("--check", action="store_true",
                     help="run the closed loop through the twin and report")
