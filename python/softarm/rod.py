@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from softarm._native import core
+from softarm.node_arrays import node_rows
 
 
 def _node_array(name: str, value, n_nodes: int) -> np.ndarray:
@@ -26,16 +27,7 @@ def _node_array(name: str, value, n_nodes: int) -> np.ndarray:
 
 
 def _rows3(name: str, value, n_nodes: int) -> np.ndarray | None:
-    if value is None:
-        return None
-    a = np.asarray(value, dtype=float)
-    if a.shape == (3,):
-        a = np.tile(a, (n_nodes, 1))
-    if a.shape != (n_nodes, 3):
-        raise ValueError(f"{name} must have shape (3,) or (N+1, 3) = ({n_nodes}, 3), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} contains NaN or inf")
-    return np.ascontiguousarray(a)
+    return None if value is None else node_rows(name, value, n_nodes)
 
 
 _ARRAY_FIELDS = ("radius", "width", "height", "damping_se", "damping_bt", "v_star", "u_star",

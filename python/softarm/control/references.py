@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from softarm.node_arrays import node_rows
+
 __all__ = [
     "ArrayReference",
     "FunctionReference",
@@ -53,13 +55,7 @@ class ReferenceSample:
 
 
 def _check_rows(name: str, a, n_nodes: int) -> np.ndarray:
-    arr = np.asarray(a, dtype=float)
-    if arr.shape != (n_nodes, 3):
-        raise ValueError(f"reference {name} must have shape (N+1, 3) = ({n_nodes}, 3), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        bad = int(np.argwhere(~np.isfinite(arr))[0, 0])
-        raise ValueError(f"reference {name} contains NaN or inf (first at node {bad})")
-    return np.ascontiguousarray(arr)
+    return node_rows(f"reference {name}", a, n_nodes, broadcast=False)
 
 
 class Reference:
