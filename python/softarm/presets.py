@@ -18,6 +18,22 @@ def horizontal_base() -> np.ndarray:
     return np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
 
 
+def _table_3_1_arm(material: str, scale: float, tapered: bool, N: int | None, kw: dict) -> Rod:
+    """One of Table 3.1's two arms: its material, lengths scaled by ``scale`` from the hydrogel
+    arm's, Poisson ratio 0.5 and tau = 2 x the hydrogel arm's measured vibration period (both
+    overridable by keyword); ``tapered=False`` gives the uniform arm of the proximal radius."""
+    t = section("cosserat_tracking_ch3_1")["table_3_1"]
+    period = section("hydrogel_arm_ch3_2")["vibration_test"]["period_s"]
+    args = {"E": t[f"E_{material}_Pa"], "density": t[f"rho_{material}_kg_m3"], "poisson": 0.5,
+            "tau": 2 * period}
+    args.update(kw)
+    N = t["N_nodes"] if N is None else N  # N = 0 is an error (Rod checks), not "the default"
+    L, rp, rd = scale * t["L_m"], scale * t["r_proximal_m"], scale * t["r_distal_m"]
+    if tapered:
+        return Rod.tapered(L, N, rp, rd, **args)
+    return Rod(length=L, N=N, radius=rp, **args)
+
+
 def hydrogel_arm(tapered: bool = True, N: int | None = None, **kw) -> Rod:
     """The hydrogel arm of Table 3.1 (L 45 mm, r_p 3 mm, r_d 0.5 mm, E 0.6 MPa, rho 1300).
 
@@ -26,14 +42,7 @@ def hydrogel_arm(tapered: bool = True, N: int | None = None, **kw) -> Rod:
     hydrogel arm (Section 3.2.5, "tau is twice the period"), both overridable by keyword.
     ``tapered=False`` gives the uniform arm of radius r_p.
     """
-    t = section("cosserat_tracking_ch3_1")["table_3_1"]
-    period = section("hydrogel_arm_ch3_2")["vibration_test"]["period_s"]
-    args = {"E": t["E_hydrogel_Pa"], "density": t["rho_hydrogel_kg_m3"], "poisson": 0.5, "tau": 2 * period}
-    args.update(kw)
-    N = t["N_nodes"] if N is None else N  # N = 0 is an error (Rod checks), not "the default"
-    if tapered:
-        return Rod.tapered(t["L_m"], N, t["r_proximal_m"], t["r_distal_m"], **args)
-    return Rod(length=t["L_m"], N=N, radius=t["r_proximal_m"], **args)
+    return _table_3_1_arm("hydrogel", 1.0, tapered, N, kw)
 
 
 def hydrogel_drag_coefficient() -> float:
@@ -44,15 +53,7 @@ def hydrogel_drag_coefficient() -> float:
 def silicone_table_3_1_literal(tapered: bool = True, N: int | None = None, **kw) -> Rod:
     """Table 3.1's "silicone" arm taken literally: E 188 GPa, rho 2330 kg/m^3 (Errata E3: these
     are crystalline silicon's values), dimensions 10x the hydrogel arm."""
-    t = section("cosserat_tracking_ch3_1")["table_3_1"]
-    period = section("hydrogel_arm_ch3_2")["vibration_test"]["period_s"]
-    args = {"E": t["E_silicone_Pa"], "density": t["rho_silicone_kg_m3"], "poisson": 0.5, "tau": 2 * period}
-    args.update(kw)
-    N = t["N_nodes"] if N is None else N  # N = 0 is an error (Rod checks), not "the default"
-    L, rp, rd = 10 * t["L_m"], 10 * t["r_proximal_m"], 10 * t["r_distal_m"]
-    if tapered:
-        return Rod.tapered(L, N, rp, rd, **args)
-    return Rod(length=L, N=N, radius=rp, **args)
+    return _table_3_1_arm("silicone", 10.0, tapered, N, kw)
 
 
 def silicone_segment(segments: int = 1, N: int = 40, tau: float = 0.0, **kw) -> Rod:
