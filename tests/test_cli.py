@@ -4,6 +4,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from softarm import cli
 
 
@@ -13,11 +15,21 @@ def _run(*args):
                           text=True, timeout=300)
 
 
-def test_help_lists_every_command(capsys):
+def test_every_listed_command_has_working_help(capsys):
+    """Each command and reproduce target in the usage resolves to a module whose parser runs."""
     assert cli.main(["--help"]) == 0
-    out = capsys.readouterr().out
-    for name in list(cli.COMMANDS) + list(cli.REPRODUCE):
-        assert name in out
+    usage = capsys.readouterr().out
+    listed = [line.split()[0] for line in usage.splitlines()
+              if line.startswith("  ") and not line.lstrip().startswith("reproduce")]
+    assert "validate" in listed and "beam-hinf" in listed
+    for name in listed:
+        argv = ([name] if name in cli.COMMANDS else ["reproduce", name]) + ["--help"]
+        with pytest.raises(SystemExit) as exc:
+            cli.main(argv)
+        assert exc.value.code == 0, name
+        out = capsys.readouterr().out
+        assert out.startswith("usage: softarm "), (name, out[:80])
+        assert "``" not in out, f"{name}: RST markup in the help"
 
 
 def test_unknown_command_names_the_choices(capsys):

@@ -80,15 +80,27 @@ def test_rectangular_section_shear_coefficient_is_cowpers():
     assert sec["inertia"][0] == pytest.approx(0.02 * 0.01**3 / 12)
 
 
-def test_tapered_preset_matches_table_3_1():
-    from softarm.reference import section
+def test_table_3_1_presets_have_the_table_geometry(shared):
+    """The presets' rods against Table 3.1 read from shared/ (not the package's copy), checked
+    through the built model: the mass of a linearly tapered cone (frustum) and the bending
+    stiffness of the base section, both computed here from the table's numbers."""
+    import json
 
-    t = section("cosserat_tracking_ch3_1")["table_3_1"]
-    rod = presets.hydrogel_arm()
-    assert rod.N == t["N_nodes"] and rod.length == t["L_m"]
-    assert rod.radius[0] == t["r_proximal_m"] and rod.radius[-1] == t["r_distal_m"]
-    lit = presets.silicone_table_3_1_literal()
-    assert lit.E == t["E_silicone_Pa"] and lit.length == pytest.approx(10 * t["L_m"])
+    t = json.loads((shared / "reference" / "seed_values.json").read_text())
+    t = t["cosserat_tracking_ch3_1"]["table_3_1"]
+    for rod, scale, E, rho in (
+            (presets.hydrogel_arm(), 1.0, t["E_hydrogel_Pa"], t["rho_hydrogel_kg_m3"]),
+            (presets.silicone_table_3_1_literal(), 10.0, t["E_silicone_Pa"],
+             t["rho_silicone_kg_m3"])):
+        L, r1, r2 = scale * t["L_m"], scale * t["r_proximal_m"], scale * t["r_distal_m"]
+        assert rod.N == t["N_nodes"] and rod.E == E
+        m = rod.model()
+        areas = np.array([m.section(2 * j)["area"] for j in range(rod.n_nodes)])  # point 2j = node j
+        mass = rho * np.trapezoid(areas, rod.s)       # trapezoid over the nodes, O(ds^2)
+        frustum = rho * np.pi * L * (r1**2 + r1 * r2 + r2**2) / 3
+        assert mass == pytest.approx(frustum, rel=1e-3)
+        assert E * m.section(0)["inertia"][0] == pytest.approx(E * np.pi * r1**4 / 4, rel=1e-12)
+        assert rod.s[-1] == pytest.approx(L, rel=1e-12)
 
 
 def test_area_change_scales_stiffness():
