@@ -8,6 +8,8 @@ function takes the remaining argv (list of str) and returns an exit code.
 from __future__ import annotations
 
 import importlib
+import logging
+import os
 import sys
 
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -56,8 +58,17 @@ def _run(target: str, argv: list[str]) -> int:
     return int(getattr(module, func_name)(argv) or 0)
 
 
+def _setup_logging() -> None:
+    """Progress and diagnostics of every command go through ``logging`` to stderr, plain lines;
+    $SOFTARM_LOG_LEVEL (e.g. WARNING) quiets them. A caller's own configuration wins."""
+    level = os.environ.get("SOFTARM_LOG_LEVEL", "INFO").upper()
+    logging.basicConfig(level=getattr(logging, level, logging.INFO), format="%(message)s",
+                        stream=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    _setup_logging()
     if not argv or argv[0] in ("-h", "--help", "help"):
         print(_usage())
         return 0

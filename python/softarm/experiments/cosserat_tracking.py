@@ -17,8 +17,8 @@ from __future__ import annotations
 
 from softarm.cli_args import parser
 import json
+import logging
 import os
-import sys
 import textwrap
 import time
 
@@ -43,9 +43,7 @@ CASES = {
 PLOT_SEGMENT = {"bending": 5, "torsion": 8, "shear": 4, "extension": 8}
 
 
-def _log(msg: str) -> None:
-    sys.stderr.write(msg + "\n")
-    sys.stderr.flush()
+_log = logging.getLogger(__name__).info  # progress lines on stderr (softarm.cli sets up logging)
 
 
 def make_arm(arm: str, case: str, N: int | None = None):
