@@ -20,7 +20,6 @@ at a fixed rate and returns a :class:`softarm.run_result.RunResult`.
 
 from __future__ import annotations
 
-import sys
 import time as _time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, fields, is_dataclass
@@ -30,6 +29,7 @@ import numpy as np
 
 from softarm.actuators import SegmentActuator
 from softarm.rod import Rod
+from softarm.progress import Progress
 from softarm.run_result import RunResult
 
 __all__ = [
@@ -445,33 +445,9 @@ def _as_record(x, what: str) -> dict[str, np.ndarray]:
     return {"value": _numeric(what, "value", x)}
 
 
-class _LoopProgress:
-    """One status line on stderr: simulated time, cycle rate, deadline misses."""
-
-    def __init__(self, duration: float, stream=None):
-        self.duration, self.stream = max(duration, 1e-12), stream or sys.stderr
-        self.t_wall0 = _time.perf_counter()
-        self.last = -1.0
-
-    def update(self, t_rel: float, cycles: int, misses: int, force: bool = False) -> None:
-        now = _time.perf_counter()
-        if not force and now - self.last < 0.2:
-            return
-        self.last = now
-        rate = cycles / max(now - self.t_wall0, 1e-9)
-        pct = 100.0 * min(t_rel / self.duration, 1.0)
-        self.stream.write(f"\r[run] {pct:5.1f}%  t = {t_rel:8.3f} s  {rate:8.1f} cycles/s  "
-                          f"deadline misses {misses}")
-        self.stream.flush()
-
-    def close(self) -> None:
-        self.stream.write("\n")
-        self.stream.flush()
-
-
 def run(plant: Plant, controller: Callable | None, reference=None, duration: float = 1.0,
         rate_hz: float = 100.0, recorders: Iterable[Callable] = (), *, reset: bool = True,
-        progress: bool = False, meta: Mapping[str, Any] | None = None) -> RunResult:
+        progress: bool | str = False, meta: Mapping[str, Any] | None = None) -> RunResult:
     """Close the loop: at t_k = t0 + k / rate_hz, k = 0 .. K-1 (K = round(duration * rate_hz)),
     measure, sample the reference, compute commands, apply them and advance to t_{k+1}.
 
@@ -491,8 +467,9 @@ def run(plant: Plant, controller: Callable | None, reference=None, duration: flo
         Called every sample (e.g. a live log); their ``close()`` is called at the end.
     reset : bool
         Reset the plant and the controller (if it has ``reset()``) first.
-    progress : bool
-        Status line on stderr (simulated time, cycle rate, deadline misses).
+    progress : bool or "always"
+        A progress bar on stderr (cycles, cycle rate, ETA, deadline misses) when stderr is a
+        terminal; "always" draws it in a log too.
     meta : dict, optional
         Stored with the result (``RunResult.meta``).
 
@@ -522,7 +499,9 @@ def run(plant: Plant, controller: Callable | None, reference=None, duration: flo
     t0 = float(plant.t)
     ts, meas, cmds, refs = [], [], [], []
     misses = 0
-    bar = _LoopProgress(duration) if progress else None
+    # cycles done, with the deadline misses; drawn only on a terminal (tqdm)
+    bar = Progress(K, enabled=True if progress == "always" else None, label="run", unit="cycle",
+                                 failed_label="deadline misses") if progress else None
     wall0 = _time.perf_counter()
     cycle_s = np.zeros(K)
     try:
@@ -546,11 +525,10 @@ def run(plant: Plant, controller: Callable | None, reference=None, duration: flo
             if realtime and cycle_s[k] > period:
                 misses += 1
             if bar:
-                bar.update((k + 1) * period, k + 1, misses)
+                bar.update(ok=not (realtime and cycle_s[k] > period))
         final = _as_record(plant.measure(), "measurement")
     finally:
         if bar:
-            bar.update(len(ts) * period, len(ts), misses, force=True)
             bar.close()
         for rec in recorders:
             close = getattr(rec, "close", None)

@@ -10,7 +10,6 @@ local (cross-section) frame for the strains v, u and velocities q, w, as in Sect
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -371,21 +370,3 @@ def _vec3(name: str, value) -> np.ndarray:
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be a finite 3-vector, got {value!r}")
     return a
-
-
-class _Progress:
-    """A minimal progress bar on stderr (no dependency, quiet when not a terminal-like run)."""
-
-    def __init__(self, total: int, width: int = 40):
-        self.total, self.width, self.last = max(total, 1), width, -1
-
-    def update(self, i: int) -> None:
-        pct = int(100 * i / self.total)
-        if pct != self.last:
-            self.last = pct
-            filled = self.width * i // self.total
-            sys.stderr.write(f"\r[{'#' * filled}{'.' * (self.width - filled)}] {pct:3d}%")
-            sys.stderr.flush()
-
-    def close(self) -> None:
-        sys.stderr.write("\n")

@@ -237,8 +237,10 @@ def test_plot_writes_a_figure(tmp_path):
 def test_progress_line(capsys):
     arm = SimulatedArm(rod(), [], dt=1e-2)
     softarm.run(arm, None, duration=0.05, rate_hz=100, progress=True)
+    assert capsys.readouterr().err == ""          # not a terminal: no bar in a log
+    softarm.run(arm, None, duration=0.05, rate_hz=100, progress="always")
     err = capsys.readouterr().err
-    assert "cycles/s" in err and "deadline misses" in err
+    assert "run: 100%" in err and "5/5" in err and "cycle/s" in err
 
 
 def test_reset_resets_plant_and_controller():
