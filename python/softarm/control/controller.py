@@ -22,12 +22,13 @@ The control law is a C++ term evaluated at every stage of the arc-length integra
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from softarm._native import core
 from softarm.control.references import Reference, ReferenceSample
+from softarm.recorded import Recorded
 from softarm.simulator import Simulator
 
 __all__ = ["TrackingController", "TrackingOutputs", "TrackingResult", "segment_of_nodes"]
@@ -46,7 +47,7 @@ def segment_of_nodes(n_nodes: int, n_segments: int) -> np.ndarray:
 
 
 @dataclass
-class TrackingResult:
+class TrackingResult(Recorded):
     """Recorded closed-loop run. ``t`` (T,); ``v``, ``u``, references, ``f_a``, ``l_a``, ``p``
     (T, N+1, 3); ``R`` (T, N+1, 3, 3); ``area`` (T, N+1) [m^2]; ``tip_force``, ``tip_moment``
     (T, 3). Forces per unit length [N/m], moments [N m/m], global frame; ``f_a_local`` and
@@ -67,6 +68,13 @@ class TrackingResult:
     tip_force: np.ndarray
     tip_moment: np.ndarray
     wall_time_s: float
+
+    def _arrays(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def _from_arrays(cls, d: dict) -> TrackingResult:
+        return cls(**{k: (float(v) if k == "wall_time_s" else v) for k, v in d.items()})
 
 
 class TrackingController:
