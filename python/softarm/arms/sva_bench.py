@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from softarm.arms.sva import SVABank, SVAForceModel
-from softarm.hardware.loadcell import G, SimLoadCell
+from softarm.hardware.drivers.loadcell import G
+from softarm.hardware.sim.loadcell_sim import SimLoadCell
 
 
 class SVALoadCellBench:

@@ -21,7 +21,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from softarm.arms.hydrogel_sva import backbone_rod, environment
-from softarm.hardware.loadcell import G
+from softarm.hardware.drivers.loadcell import G
 from softarm.reference import section
 from softarm.simulator import Simulator
 
@@ -313,7 +313,7 @@ def tip_weight_n(load_kg: float) -> float:
 def side_camera_calibration(mm_per_px: float = 0.1, clamp_px=(60.0, 120.0)):
     """Image scale of the side camera: ``mm_per_px`` along both axes, the clamp at ``clamp_px``
     (image x = global x, image y down = -global z)."""
-    from softarm.hardware.camera import Calibration as CamCal
+    from softarm.hardware.drivers.camera import Calibration as CamCal
 
     return CamCal(mm_per_px * 1e-3, mm_per_px * 1e-3, tuple(clamp_px))
 
@@ -326,7 +326,8 @@ def camera_trace(tip_xz_m, calibration=None, marker_radius_m: float = 1.0e-3,
 
     Returns the tracked (x, z) [m], shape (F, 2) (NaN where the marker was not found).
     """
-    from softarm.hardware.camera import CameraTracker, SimCamera, render_marker
+    from softarm.hardware.drivers.camera import CameraTracker
+    from softarm.hardware.sim.camera_sim import SimCamera, render_marker
 
     cal = calibration or side_camera_calibration()
     tip = np.asarray(tip_xz_m, dtype=float)
