@@ -30,6 +30,10 @@ REPRODUCE: dict[str, tuple[str, str]] = {
         "softarm.experiments.manipulator:main",
         "Section 2.2: 2-DOF hydrogel manipulator (Tables 2.2, 2.4)",
     ),
+    "hydrogel-arm": (
+        "softarm.experiments.hydrogel_arm:main",
+        "Section 3.2: 16-SVA hydrogel arm (Tables 3.2, 3.3; Figs. 3.9-3.14; E11)",
+    ),
 }
 
 
