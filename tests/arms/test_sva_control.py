@@ -59,3 +59,16 @@ def test_closed_loop_beats_open_loop_under_model_error():
         _, rm[name], _ = track(1.4e5, pub, 1.19e5, ctl, 0.0262, "sine", 60.0, dt=0.1, **kw)
     assert rm["closed"] < 0.3 * rm["open"]
     assert rm["closed"] < 0.3e-3                  # m: 4 mm amplitude tracked within 0.3 mm rms
+
+
+def test_closed_loop_through_the_twin():
+    """The same controller through RigArm: PWM board driver on the twin's pty, NatNet tip."""
+    from softarm.arms.sva_control import track_through_twin
+
+    pub = SVAForceModel.published()
+    res, rmse, (t, z, r) = track_through_twin(1.4e5, pub, 1.19e5,
+                                              SVAForceModel.from_vector(0.8 * pub.vector()),
+                                              0.0262, "sine", 30.0, kp=8.0, ki=0.8)
+    assert res.meta["cycles"] == 300
+    assert rmse < 0.3e-3
+    assert np.ptp(z) > 3e-3                      # it really moved (4 mm amplitude reference)

@@ -234,10 +234,22 @@ def closed_loop_study(model, out: Path, quick: bool = False, log=print) -> list[
             out_r[name] = rmse
             traces[(ref, name)] = tr
             log(f"closed loop {ref} {name}: rmse {1e3 * rmse:.2f} mm")
-        rows.append({"study": "closed_loop", "reference": ref, "duration_s": duration,
+        rows.append({"study": "closed_loop", "reference": ref, "via": "simulated_arm",
+                     "duration_s": duration, "rate_hz": 2.0,
                      "tip_rmse_mm": 1e3 * out_r["closed"],
                      "open_loop_rmse_mm": 1e3 * out_r["open"],
                      "feedforward_rmse_mm": 1e3 * out_r["feedforward"],
+                     "plant_E_pa": model.E, "controller_E_pa": ctl_E})
+        # the same closed loop through the twin: PWM board protocol on a pty, NatNet on loopback
+        res, rmse, tr = track_through_twin(model.E, pub, ctl_E, ctl_model, model.drag, ref,
+                                           duration, kp=8.0, ki=0.8)
+        traces[(ref, "closed (twin)")] = tr
+        log(f"closed loop {ref} through the twin: rmse {1e3 * rmse:.2f} mm, "
+            f"{res.meta['cycles']} cycles")
+        rows.append({"study": "closed_loop", "reference": ref, "via": "twin",
+                     "duration_s": duration, "rate_hz": res.meta["rate_hz"],
+                     "tip_rmse_mm": 1e3 * rmse, "open_loop_rmse_mm": 1e3 * out_r["open"],
+                     "open_loop_via": "simulated_arm", "wall_time_s": res.meta["wall_time_s"],
                      "plant_E_pa": model.E, "controller_E_pa": ctl_E})
     _fig(out, traces)
     return rows
@@ -250,7 +262,9 @@ def _fig(out: Path, traces) -> None:
     for j, ref in enumerate(("sine", "steps")):
         t, _, r = traces[(ref, "closed")]
         ax[j].plot(t, 1e3 * r, "k--", lw=1, label="reference")
-        for name in ("closed", "feedforward", "open"):
+        for name in ("closed", "closed (twin)", "feedforward", "open"):
+            if (ref, name) not in traces:
+                continue
             tt, z, _ = traces[(ref, name)]
             ax[j].plot(tt, 1e3 * z, lw=1, label=name)
         ax[j].set_xlabel("t [s]")
@@ -260,3 +274,74 @@ def _fig(out: Path, traces) -> None:
     fig.tight_layout()
     fig.savefig(out / "fig_closed_loop.png", dpi=120)
     plt.close(fig)
+
+
+# ----- through the twin: PWM board on a pty (duty -> heater voltage), NatNet tip on loopback --
+def hydrogel_rig(rate_hz: float = 10.0, mocap_rate_hz: float = 20.0, noise_m: float = 2e-5,
+                 v_supply: float = 3.7):
+    """Rig description of the SVA arm: SVA i on PCA9685 channel i - 1 (segment i wires channels
+    (i - 1, i + 7)), heater input = duty x ``v_supply`` [V], one rigid body "tip" at L."""
+    from softarm.hardware.runtime.rig_config import ActuatorWiring, BodyConfig, RigConfig
+
+    L = backbone_rod(1e5).length
+    wiring = tuple(ActuatorWiring(f"segment{i + 1}", "heater", (i, i + N_SEGMENTS),
+                                  input_per_duty=v_supply) for i in range(N_SEGMENTS))
+    return RigConfig(rate_hz=rate_hz, mocap_rate_hz=mocap_rate_hz, mocap_noise_m=noise_m,
+                     bodies=(BodyConfig(1, "tip", L),), actuators=wiring,
+                     serial_timeout_s=1.0, frame_timeout_s=5.0)
+
+
+def track_through_twin(plant_E: float, plant_model: SVAForceModel, ctl_E: float,
+                       ctl_model: SVAForceModel, drag: float, reference: str, duration: float, *,
+                       kp: float, ki: float, mode: str = "inverse", rate_hz: float = 10.0,
+                       dt: float = 0.05, noise_m: float = 2e-5):
+    """:func:`track` with the plant behind the twin: the controller talks to ``RigArm`` (PWM
+    board driver on the twin's pseudo-terminal, NatNet client on loopback) on the twin's virtual
+    clock. The heater hook maps duty to voltage (x 3.7 V); the SVA dynamics are the arm's.
+    Returns (RunResult, rmse [m], (t, z, r))."""
+    import time as _time
+
+    import softarm
+    from softarm.hardware.runtime.rig_arm import RigArm
+    from softarm.hardware.sim.twin import Twin
+    from softarm.plant import ActuatorStates, TipPoses
+
+    rig = hydrogel_rig(rate_hz=rate_hz, mocap_rate_hz=1.0 / dt, noise_m=noise_m)
+    plant = hydrogel_arm(plant_E, drag, dt=dt, model=plant_model,
+                         sensors=[TipPoses(at=[backbone_rod(plant_E).length]), ActuatorStates()])
+    v_max = plant_model.v_max
+    heaters = {w.name: (lambda duty, _dt: np.asarray(duty) * v_max) for w in rig.actuators}
+    t_max = 0.9 * float(ctl_model.steady_force(ctl_model.v_max))
+    smap = TipStaticMap(ctl_E, drag, t_max)
+    ref = reference_profile(reference)
+    with Twin(plant, rig, clock="virtual", heaters=heaters) as twin:
+        # Twin.start() resets the arm to the straight rod; the tank's arm hangs at rest
+        _time.sleep(0.1)
+        plant.solve_static(10)
+        rig_arm = RigArm(twin.rig_config(), plant.actuators)
+        try:
+            rig_arm.reset()
+            for _ in range(3):             # the virtual clock moves one period per set-point
+                rig_arm.apply({a.name: np.zeros(2) for a in plant.actuators})
+                rig_arm.advance(rig_arm.t + 1.0 / rate_hz)
+            z_rest = float(rig_arm.measure()["tip_pose"][0, 2])
+            ctl = TipTracker(ctl_model, smap, kp=kp, ki=ki, rate_hz=rate_hz, z_rest=z_rest,
+                             mode=mode)
+            t0 = rig_arm.t
+
+            def shifted(t):
+                return ref(t - t0)
+
+            res = softarm.run(rig_arm, ctl, shifted, duration=duration, rate_hz=rate_hz,
+                              reset=False)
+        except Exception as e:
+            if twin.error is not None:
+                raise RuntimeError(f"the twin failed: {twin.error!r}") from twin.error
+            raise e
+        finally:
+            rig_arm.close()
+        if twin.error is not None:
+            raise RuntimeError(f"the twin failed: {twin.error!r}") from twin.error
+    z = res.measurements["tip_pose"][:, 0, 2] - z_rest
+    r = np.array([ref(t - t0) for t in res.t])
+    return res, float(np.sqrt(np.nanmean((z - r) ** 2))), (res.t - t0, z, r)

@@ -233,12 +233,12 @@ def _fig_calibration(out: Path, scan, rows, traces) -> None:
 
 # ----- 3. Table 3.3 and Figs. 3.13-3.14 ---------------------------------------------------------
 def open_loop(E: float, drag: float, volts16, on_s: float, off_s: float, cycles: int = 1,
-              record_shapes=False):
+              record_shapes=False, dt: float = TABLE_DT):
     """Square voltage ``volts16`` for on_s then 0 for off_s (``cycles`` times), from rest.
     Returns t (K,), tip height change [mm] (K,), and shapes (K, N+1, 3) if asked."""
     from softarm.plant import run
 
-    arm = hydrogel_arm(E, drag, dt=TABLE_DT)
+    arm = hydrogel_arm(E, drag, dt=dt)
     arm.solve_static(10)
     z0 = float(arm.measure()["tip_pose"][0, 2])
     on = sva_voltages_to_commands(volts16)
@@ -257,14 +257,27 @@ def open_loop(E: float, drag: float, volts16, on_s: float, off_s: float, cycles:
 def table_3_3(E: float, drag: float):
     rows, traces = [], {}
     for c in REF["table_3_3_open_loop_15s"]:
-        t, z, shapes = open_loop(E, drag, svas_on(c["svas"], c["V"]), 15.0, 15.0,
-                                 record_shapes=(c["case"] == 4))
+        from softarm.simulator import ConvergenceError
+
+        failure = ""
+        for dt in (TABLE_DT, 0.02, 0.01):   # the soft arm's large swings may need a finer step
+            try:
+                t, z, shapes = open_loop(E, drag, svas_on(c["svas"], c["V"]), 15.0, 15.0,
+                                         record_shapes=(c["case"] == 4), dt=dt)
+                failure = ""
+                break
+            except ConvergenceError as e:
+                failure = str(e)
+                _log(f"case {c['case']}: no convergence at dt = {dt} s, retrying")
+        if failure:
+            t, z, shapes = np.zeros(1), np.full(1, np.nan), None
         rng = float(np.ptp(z))
         rows.append({"table": "3.3", "case": c["case"], "svas": ",".join(map(str, c["svas"])),
                      "voltage_v": c["V"], "simulated_x_range_mm": rng,
                      "published_x_range_mm": c["X_range_mm"],
                      "rel_diff_percent": 100.0 * (rng - c["X_range_mm"]) / c["X_range_mm"],
-                     "published_rmse_mm": c["RMSE_mm"], "E_pa": E})
+                     "published_rmse_mm": c["RMSE_mm"], "E_pa": E, "dt_s": dt,
+                     "solver_failure": failure})
         traces[c["case"]] = (t, z, shapes)
         _log(f"Table 3.3 case {c['case']}: |X| {rng:.2f} mm (published {c['X_range_mm']})")
     return rows, traces
