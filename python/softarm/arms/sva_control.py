@@ -241,8 +241,17 @@ def closed_loop_study(model, out: Path, quick: bool = False, log=print) -> list[
                      "feedforward_rmse_mm": 1e3 * out_r["feedforward"],
                      "plant_E_pa": model.E, "controller_E_pa": ctl_E})
         # the same closed loop through the twin: PWM board protocol on a pty, NatNet on loopback
-        res, rmse, tr = track_through_twin(model.E, pub, ctl_E, ctl_model, model.drag, ref,
-                                           duration, kp=8.0, ki=0.8)
+        from softarm.hardware.faults import Fault
+
+        try:
+            res, rmse, tr = track_through_twin(model.E, pub, ctl_E, ctl_model, model.drag, ref,
+                                               duration, kp=8.0, ki=0.8)
+        except (Fault, RuntimeError) as e:   # a device fault is a result, not a lost run
+            log(f"closed loop {ref} through the twin: fault {e}")
+            rows.append({"study": "closed_loop", "reference": ref, "via": "twin",
+                         "fault": f"{type(e).__name__}: {e}",
+                         "open_loop_rmse_mm": 1e3 * out_r["open"]})
+            continue
         traces[(ref, "closed (twin)")] = tr
         log(f"closed loop {ref} through the twin: rmse {1e3 * rmse:.2f} mm, "
             f"{res.meta['cycles']} cycles")
@@ -278,9 +287,13 @@ def _fig(out: Path, traces) -> None:
 
 # ----- through the twin: PWM board on a pty (duty -> heater voltage), NatNet tip on loopback --
 def hydrogel_rig(rate_hz: float = 10.0, mocap_rate_hz: float = 20.0, noise_m: float = 2e-5,
-                 v_supply: float = 3.7):
+                 v_supply: float = 3.7, serial_timeout_s: float = 10.0):
     """Rig description of the SVA arm: SVA i on PCA9685 channel i - 1 (segment i wires channels
-    (i - 1, i + 7)), heater input = duty x ``v_supply`` [V], one rigid body "tip" at L."""
+    (i - 1, i + 7)), heater input = duty x ``v_supply`` [V], one rigid body "tip" at L.
+
+    ``serial_timeout_s`` (also the frame timeout) is wall time: generous, because the twin's
+    board thread shares a loaded machine with the arm simulation (at a load average of 16 on two
+    cores a reply once took 2.3 s); a real rig would use about 0.25 s."""
     from softarm.hardware.runtime.rig_config import ActuatorWiring, BodyConfig, RigConfig
 
     L = backbone_rod(1e5).length
@@ -288,7 +301,7 @@ def hydrogel_rig(rate_hz: float = 10.0, mocap_rate_hz: float = 20.0, noise_m: fl
                                   input_per_duty=v_supply) for i in range(N_SEGMENTS))
     return RigConfig(rate_hz=rate_hz, mocap_rate_hz=mocap_rate_hz, mocap_noise_m=noise_m,
                      bodies=(BodyConfig(1, "tip", L),), actuators=wiring,
-                     serial_timeout_s=1.0, frame_timeout_s=5.0)
+                     serial_timeout_s=serial_timeout_s, frame_timeout_s=serial_timeout_s)
 
 
 def track_through_twin(plant_E: float, plant_model: SVAForceModel, ctl_E: float,

@@ -250,7 +250,7 @@ def open_loop(E: float, drag: float, volts16, on_s: float, off_s: float, cycles:
 
     res = run(arm, ctl, None, duration=cycles * period, rate_hz=10.0, reset=False)
     z = 1e3 * (res.measurements["tip_pose"][:, 0, 2] - z0)
-    shapes = res.measurements.get("p") if record_shapes else None
+    shapes = res.measurements.get("node_p") if record_shapes else None
     return res.t, z, shapes
 
 
