@@ -60,11 +60,11 @@ class ArmModel:
 
 
 def _solve_static(sim: Simulator) -> None:
-    """Static solve with load continuation; the very soft arm (E of a few kPa hangs almost
-    vertically) needs more increments than the stiff one, so retry with finer ones."""
+    """Static solve with load continuation: adaptive first (equal steps from the straight rod
+    find a folded shape of the very soft arm, E of a few kPa, or fail), then equal steps."""
     from softarm.simulator import ConvergenceError
 
-    for steps in (10, 40, 160):
+    for steps in (None, 10, 40, 160):    # None: the adaptive continuation of softarm.statics
         try:
             sim.solve_static(continuation_steps=steps)
             return

@@ -133,11 +133,15 @@ def calibration(quick: bool):
                      "rms_residual_mm": float(np.sqrt(np.mean(c.residuals_mm**2))),
                      "log_decrement": c.log_decrement})
     # the published E: statics of the unloaded arm (the loaded solves find folded branches)
-    sim = vib.ArmModel(E=vt["E_Pa"], drag=drag, tau=0.05).simulator()
-    sim.solve_static(continuation_steps=40)
+    pub_model = vib.ArmModel(E=vt["E_Pa"], drag=drag, tau=0.05)
+    sim = pub_model.simulator()
+    sim.solve_static()
+    eq_at_pub = vib.static_equilibria_mm(pub_model, loads)
     rows.append({"study": "published_E", "E_pa": vt["E_Pa"],
                  "unloaded_tip_below_clamp_mm": float(-1e3 * sim.tip_position[2]),
-                 "published_unloaded_equilibrium_mm": float(eq_pub[0])})
+                 "published_unloaded_equilibrium_mm": float(eq_pub[0]),
+                 "residuals_mm": [round(float(x), 4) for x in eq_at_pub - eq_pub],
+                 "rms_residual_mm": float(np.sqrt(np.mean((eq_at_pub - eq_pub) ** 2)))})
     # the period over E, with and without the water's added mass
     for am in (0.0, added_mass_density()):
         for E in np.geomspace(4e3, 3e5, 4 if quick else 8):
@@ -421,7 +425,8 @@ def main(argv: list[str]) -> int:
                 ["model", "E_pa", "damping", "period_s", "published_period_s", "rms_residual_mm",
                  "residuals_mm"])
     _print_rows("The published E", sel("study", "published_E"),
-                ["E_pa", "unloaded_tip_below_clamp_mm", "published_unloaded_equilibrium_mm"])
+                ["E_pa", "unloaded_tip_below_clamp_mm", "published_unloaded_equilibrium_mm",
+                 "rms_residual_mm", "residuals_mm"])
     _print_rows("Period over E (0.405 g)", sel("study", "period_scan"),
                 ["E_pa", "added_mass_density_kg_m3", "period_s", "published_period_s",
                  "equilibrium_0405g_mm"])
