@@ -21,7 +21,6 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from softarm.arms.hydrogel_sva import backbone_rod, environment
-from softarm.hardware.drivers.loadcell import G
 from softarm.reference import section
 from softarm.simulator import Simulator
 
@@ -303,11 +302,6 @@ def cost_minima(loads_kg, equilibria_mm, model: ArmModel, E_values) -> list[dict
 def loads_kg() -> np.ndarray:
     """The five cases' tip loads [kg] (case 1: 0, the release)."""
     return 1e-3 * np.asarray(published()["tip_loads_g"], dtype=float)
-
-
-def tip_weight_n(load_kg: float) -> float:
-    """Weight of a tip load [N] (its buoyancy neglected: a dense weight)."""
-    return load_kg * G
 
 
 def side_camera_calibration(mm_per_px: float = 0.1, clamp_px=(60.0, 120.0)):
