@@ -15,10 +15,10 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("softarm.experiments.demo:main", "release the tapered hydrogel arm in water"),
     "validate": ("softarm.experiments.validate:main", "check the rod solver against known answers"),
-    "sim-devices": ("softarm.hardware.cli:sim_devices_main", "start simulated lab devices"),
-    "record": ("softarm.hardware.cli:record_main", "record an experiment from a scenario file"),
-    "sweep": ("softarm.sweep.cli:main", "run a parameter sweep / Monte-Carlo study on Dask"),
-    "log": ("softarm.hardware.cli:log_main", "experiment log tools (recover a killed log)"),
+    "sim-devices": ("softarm.hardware.commands:sim_devices_main", "start simulated lab devices"),
+    "record": ("softarm.hardware.commands:record_main", "record an experiment from a scenario file"),
+    "sweep": ("softarm.sweep.command:main", "run a parameter sweep / Monte-Carlo study on Dask"),
+    "log": ("softarm.hardware.commands:log_main", "experiment log tools (recover a killed log)"),
     "twin": ("softarm.hardware.sim.twin_cli:main", "closed-loop digital twin of the rig"),
 }
 

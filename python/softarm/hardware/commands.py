@@ -1,4 +1,4 @@
-"""``softarm sim-devices`` and ``softarm record`` (routed here by softarm/cli.py)."""
+"""``softarm sim-devices``, ``softarm record`` and ``softarm log`` (routed here by softarm/cli.py)."""
 
 from __future__ import annotations
 
