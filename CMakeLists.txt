@@ -22,6 +22,9 @@ add_library(softarm_core STATIC
   cpp/src/arclength_lanes.cpp
   cpp/src/shooting.cpp
   cpp/src/multiple_shooting.cpp
+  cpp/src/collocation.cpp
+  cpp/src/solver_choice.cpp
+  cpp/src/auto_solver.cpp
   cpp/src/stepper.cpp
   cpp/src/controller.cpp
 )
@@ -68,7 +71,8 @@ endif()
 if(SOFTARM_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
-  add_executable(softarm_core_tests cpp/tests/test_core.cpp cpp/tests/test_controller.cpp cpp/tests/test_multiple_shooting.cpp)
+  add_executable(softarm_core_tests cpp/tests/test_core.cpp cpp/tests/test_controller.cpp cpp/tests/test_multiple_shooting.cpp
+  cpp/tests/test_collocation.cpp)
   target_link_libraries(softarm_core_tests PRIVATE softarm_core GTest::gtest GTest::gtest_main)
   include(GoogleTest)
   gtest_discover_tests(softarm_core_tests)

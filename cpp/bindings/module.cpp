@@ -8,7 +8,7 @@
 #include <cmath>
 #include <string>
 
-#include "softarm/multiple_shooting.hpp"
+#include "softarm/auto_solver.hpp"
 #include "softarm/stepper.hpp"
 
 namespace nb = nanobind;
@@ -122,6 +122,12 @@ nb::dict report_dict(const SolveReport& r) {
   d["lane_passes"] = r.lane_passes;
   d["residual"] = r.residual;
   d["flag"] = r.flag;
+  static const char* names[] = {"shooting", "multiple_shooting", "collocation"};
+  d["solver"] = names[static_cast<int>(r.method)];
+  d["segments"] = r.segments;
+  d["sensitivity_exponent"] = r.sensitivity;
+  d["substeps"] = r.substeps;
+  d["jacobian_updates"] = r.jacobian_updates;
   return d;
 }
 
@@ -177,8 +183,15 @@ NB_MODULE(_core, m) {
         std::unique_ptr<BoundarySolver> bs;
         if (solver == "shooting") bs = std::make_unique<ShootingSolver>(o);
         else if (solver == "multiple_shooting") bs = std::make_unique<MultipleShootingSolver>(mo);
-        else if (solver == "auto") bs = std::make_unique<AutoSolver>(o, mo);
-        else throw InvalidArgument("solver must be 'auto', 'shooting' or 'multiple_shooting', got '" + solver + "'");
+        CollocationOptions co;
+        co.tol = tol;
+        co.max_iterations = max_iterations;
+        co.segments = segments;
+        if (solver == "collocation") bs = std::make_unique<CollocationSolver>(co);
+        else if (solver == "auto") bs = std::make_unique<AutoSolver>(o, mo, co);
+        else if (!bs)
+          throw InvalidArgument("solver must be 'auto', 'shooting', 'multiple_shooting' or 'collocation', got '" +
+                                solver + "'");
         new (self) Simulator(model, dt, alpha, std::move(bs));
       }, "model"_a, "dt"_a, "alpha"_a, "solver"_a = "auto", "tol"_a = ShootingOptions{}.tol,
          "max_iterations"_a = ShootingOptions{}.max_iterations, "jacobian"_a = "fresh",

@@ -285,11 +285,17 @@ struct MultipleShootingSolver::Impl {
     nv_x = nullptr;
   }
 
-  void prepare(int n_intervals) {  // sizes depend on N: allocate on first use only
-    if (n_intervals == N && J) return;
+  int requested = 0;  // set_segments
+
+  int wanted_segments(int n_intervals) const {
+    const int m = requested > 0 ? requested : opt.segments > 0 ? opt.segments : std::clamp(n_intervals / 5, 2, 8);
+    return std::clamp(m, 1, n_intervals);
+  }
+
+  void prepare(int n_intervals) {  // sizes depend on N and M: allocate when they change only
+    if (n_intervals == N && J && wanted_segments(n_intervals) == M) return;
     N = n_intervals;
-    M = opt.segments > 0 ? opt.segments : std::clamp(N / 5, 2, 8);
-    M = std::clamp(M, 1, N);
+    M = wanted_segments(N);
     jb.resize(M + 1);
     for (int i = 0; i <= M; ++i) jb[i] = (i * N) / M;
     n = 6 + kZ * (M - 1);
@@ -411,6 +417,7 @@ MultipleShootingSolver::MultipleShootingSolver(const MultipleShootingOptions& op
 MultipleShootingSolver::~MultipleShootingSolver() = default;
 
 void MultipleShootingSolver::observe(ArcLength& ode) { impl_->observe(ode); }
+void MultipleShootingSolver::set_segments(int M) { impl_->requested = M; }
 
 SolveReport MultipleShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bool fresh) {
   Impl& s = *impl_;
@@ -453,6 +460,8 @@ SolveReport MultipleShootingSolver::solve(ArcLength& ode, Eigen::Matrix<double, 
   rep.residual_evals = s.evals;
   rep.residual = rmax;
   rep.converged = flag == 0 && rmax <= s.opt.tol;
+  rep.method = SolveMethod::MultipleShooting;
+  rep.segments = s.M;
   return rep;
 }
 

@@ -6,7 +6,7 @@
 #include <cstdlib>
 #include <new>
 
-#include "softarm/multiple_shooting.hpp"
+#include "softarm/auto_solver.hpp"
 #include "softarm/stepper.hpp"
 #include "test_rods.hpp"
 

@@ -25,6 +25,11 @@ class ArcLength {
   void base_state(const double* x, State& y) const;
   bool integrate(int j0, int j1, State& y);
   bool tip_residual(const State& y, double* r);
+  // The right-hand side y_s = f(y) at node j (its own stage slot: 4 j, the tip slot for j = N),
+  // for collocation in arc length; records the node's outputs in ws.trial when `record`.
+  void node_rate(int j, const State& y, State& dy, bool record) {
+    rhs(j < model_.N() ? 4 * j : 4 * model_.N(), y, dy, record ? j : -1);
+  }
 
   // Scaled tip residuals of up to kMaxLanes guesses at once, integrated side by side (SIMD
   // across guesses), for difference Jacobians. x, r: 6 x lanes, column-major (one column per

@@ -35,58 +35,13 @@ class MultipleShootingSolver : public BoundarySolver {
   // this solver is not called every step (AutoSolver calls it at every solve). Idempotent
   // within a step.
   void observe(ArcLength& ode);
+  // Use M segments from the next solve on (0: MultipleShootingOptions::segments). Changing M
+  // reallocates the solver's buffers once.
+  void set_segments(int M);
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
-};
-
-// Single shooting first (fast); multiple shooting from the same guess when it fails. After a
-// failure of single shooting in a time step, the next kMultipleFirst steps with the same c0 go
-// straight to multiple shooting: single shooting fails from the amplification exp(k L), which
-// depends on c0 (dt) and the rod more than on the step, and a failed single solve costs up to
-// ~180 integrations. Single shooting is tried first again after that, so one hard step does not
-// slow a whole run down.
-class AutoSolver : public BoundarySolver {
- public:
-  AutoSolver(const ShootingOptions& single, const MultipleShootingOptions& multiple)
-      : single_(single), multiple_(multiple) {}
-  SolveReport solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bool fresh) override {
-    multiple_.observe(ode);
-    const double c0 = ode.workspace().c0;
-    if (c0 != mode_c0_) {
-      mode_c0_ = c0;
-      multiple_first_ = 0;
-    }
-    const Eigen::Matrix<double, 6, 1> x0 = x;
-    SolveReport first;
-    if (multiple_first_ > 0) {
-      multiple_first_--;
-      first = multiple_.solve(ode, x, fresh);
-      if (first.converged) return first;
-      x = x0;  // then single shooting, as a last resort
-      return add(single_.solve(ode, x, true), first);
-    }
-    first = single_.solve(ode, x, fresh);
-    if (first.converged) return first;
-    x = x0;
-    if (c0 > 0) multiple_first_ = kMultipleFirst;  // static solves fail from the load size, not c0
-    return add(multiple_.solve(ode, x, fresh), first);
-  }
-
- private:
-  // The report of the last solver (its x and node states), with the work of both.
-  static SolveReport add(SolveReport last, const SolveReport& before) {
-    last.residual_evals += before.residual_evals;
-    last.lane_passes += before.lane_passes;
-    last.iterations += before.iterations;
-    return last;
-  }
-  ShootingSolver single_;
-  MultipleShootingSolver multiple_;
-  static constexpr int kMultipleFirst = 200;
-  double mode_c0_ = -1.0;
-  int multiple_first_ = 0;  // solves left that start with multiple shooting
 };
 
 }  // namespace softarm

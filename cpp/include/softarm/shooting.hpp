@@ -8,6 +8,9 @@
 
 namespace softarm {
 
+// The boundary-value method that produced a solution (AutoSolver picks one per step).
+enum class SolveMethod { Shooting = 0, MultipleShooting = 1, Collocation = 2 };
+
 struct SolveReport {
   bool converged = false;
   int iterations = 0;       // nonlinear iterations
@@ -15,6 +18,11 @@ struct SolveReport {
   int lane_passes = 0;      // side-by-side integrations of several guesses (residual_lanes)
   double residual = 0.0;    // max-norm of the scaled tip residual at the returned point
   int flag = 0;             // solver-specific status (KINSOL return flag)
+  SolveMethod method = SolveMethod::Shooting;
+  int segments = 1;         // shooting segments (N for collocation: one interval per segment)
+  double sensitivity = 0;   // AutoSolver's estimate of lambda L, the exponent of exp(lambda L)
+  int substeps = 1;         // the step was taken in this many substeps (Simulator)
+  int jacobian_updates = 0; // collocation: Jacobians taken and factorized in this solve
 };
 
 class BoundarySolver {

@@ -1,0 +1,55 @@
+// Shooting segments down to collocation over all nodes (shared/DESIGN.md 3.2): the rod is cut
+// into M segments (2 <= M <= N) whose start states are unknowns; M = N is one RK4 interval per
+// segment, a collocation Newton over all nodes. Each segment is integrated by the same RK4
+// stage-slot scheme as single shooting (arclength.cpp), so every M gives the same discrete
+// solution as single shooting, with its amplification exp(lambda L) cut to exp(lambda L / M).
+// AutoSolver chooses M from the sensitivity estimate (solver_choice.hpp).
+//
+// Unknowns: n(0), m(0) (6, scaled as single shooting's) and 18 per interior segment start
+// (p, a rotation increment, n, m, q, w). Newton's method on the almost-block-diagonal system
+// (abd_lu.hpp: O(M) work and stable row pivoting), with a difference Jacobian (18 segment
+// integrations per segment start: 18 full-rod integrations in all, whatever M) whose
+// factorization is kept across steps while it contracts well; the segment starts are predicted
+// from the last steps (last, linear, quadratic: whichever predicted the last step best); a
+// trust region on the geometry keeps Newton from jumping to another root of the step.
+#pragma once
+#include <memory>
+
+#include "softarm/shooting.hpp"
+
+namespace softarm {
+
+struct CollocationOptions {
+  int segments = 0;         // M; 0: N (one interval per segment) unless set_segments is called
+  double tol = 1e-7;        // max-norm of the scaled residual
+  int max_iterations = 60;
+  // A kept factorization is refreshed when one Newton step reduces |F|_2 by less than this.
+  double refresh_ratio = 0.25;
+};
+
+// SolveReport::flag of CollocationSolver: 0 converged, -1 no decrease along the Newton
+// direction, -2 singular Jacobian, -3 iteration limit, -4 non-finite right-hand side.
+class CollocationSolver : public BoundarySolver {
+ public:
+  explicit CollocationSolver(const CollocationOptions& opt = {});
+  ~CollocationSolver() override;
+  CollocationSolver(const CollocationSolver&) = delete;
+  CollocationSolver& operator=(const CollocationSolver&) = delete;
+
+  SolveReport solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bool fresh_jacobian) override;
+  // Record the last committed solution (ws.cur) for the prediction when this solver is not
+  // called at every step. Idempotent within a step.
+  void observe(ArcLength& ode);
+  // Jacobian refreshes (difference Jacobian + factorization) since construction.
+  long factorizations() const;
+  // Use M segments from the next solve on (0: CollocationOptions::segments); a change of M
+  // reallocates the solver's buffers once. segments(): the M of the last solve.
+  void set_segments(int M);
+  int segments() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace softarm

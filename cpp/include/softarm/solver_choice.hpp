@@ -1,0 +1,36 @@
+// How hard one time step's boundary-value problem is for shooting, and which method solves it.
+//
+// Linearized about a straight rod, the arc-length ODE (3.1), (3.2) of a time step with the
+// BDF formula (3.3) has exponential solutions exp(+-lambda s): shear waves with
+// lambda = c0 sqrt(rho A / (K_se + c0 B_se)) and bending with
+// lambda = sqrt(c0) (rho A / (K_bt + c0 B_bt))^(1/4) (K, B of (3.8), (3.9); c0 ~ 1.5 / dt).
+// Shooting amplifies errors of its unknowns by about exp(int lambda ds): the exponent below.
+#pragma once
+#include "softarm/workspace.hpp"
+
+namespace softarm {
+
+struct SensitivityEstimate {
+  double shear = 0;      // int_0^L lambda_shear ds
+  double bending = 0;    // int_0^L lambda_bending ds
+  double exponent = 0;   // max of the two: shooting amplifies errors by exp(exponent)
+  double per_interval = 0;  // the largest lambda ds of one interval
+};
+
+// From the per-point caches of the step being solved (ws.c0, ws.cache: call after the
+// stepper's fill_caches). Zero for a static solve (c0 = 0).
+SensitivityEstimate estimate_sensitivity(const RodModel& model, const Workspace& ws);
+
+// Exponents up to kSingleShootingExponent: single shooting converges from the warm start
+// (the steel cantilever at dt = 2 ms has 8.7 with BDF2 and 10.0 with the trapezoidal rule, and
+// needs about one Newton iteration per step).
+constexpr double kSingleShootingExponent = 12.0;
+// Above it, segments of at most this exponent each (collocation.hpp), down to one interval per
+// segment.
+constexpr double kSegmentExponent = 4.0;
+
+// 1 (single shooting) up to kSingleShootingExponent, else ceil(exponent / kSegmentExponent)
+// segments, at least 2 and at most N.
+int choose_segments(double exponent, int N);
+
+}  // namespace softarm

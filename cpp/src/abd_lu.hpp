@@ -1,0 +1,135 @@
+// Internal: LU factorization with partial pivoting of the almost-block-diagonal matrix of a
+// collocation in arc length (one block row per interval, plus the free-end conditions):
+//
+//   [ A_0  B_0                 ]   z_0 (m0 unknowns: the base wrench n(0), m(0))
+//   [      A_1  B_1            ]   z_1 .. z_N (b unknowns per node)
+//   [           ...  ...       ]
+//   [           A_N-1  B_N-1   ]   b rows per interval
+//   [                  T       ]   mt rows at the free end, m0 + mt = b
+//
+// Eliminated block column by block column (the ordering of de Boor and Weiss's SOLVEBLOK):
+// stage 0 eliminates z_0 from the b rows of interval 0 and carries c = b - m0 rows on z_1;
+// stage j eliminates z_j from those c rows and the b rows of interval j (pivoting over all
+// c + b of them) and carries c rows on z_j+1; the last stage solves the c carried rows and T.
+// Row pivoting over the whole stage keeps the elimination stable where forward elimination
+// (single shooting) amplifies errors like exp(lambda L). Storage is allocated by resize() only;
+// factor() and solve() do not allocate. Work: about 2 (c + b) b (2 b) flops per node to factor,
+// 4 (c + b) b per node to solve.
+#pragma once
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+namespace softarm {
+
+class AbdLu {
+ public:
+  void resize(int N, int m0, int b) {
+    N_ = N, m0_ = m0, b_ = b, c_ = b - m0;
+    R_ = c_ + b_;
+    W_ = 2 * b_;
+    a_.assign(static_cast<size_t>(N_ + 1) * R_ * W_, 0.0);
+    piv_.assign(static_cast<size_t>(N_ + 1) * R_, 0);
+    carry_.assign(R_, 0.0);
+  }
+
+  // Block access for filling, row-major within a stage: A(j) is b x (j == 0 ? m0 : b) at the
+  // left of stage j's interval rows, B(j) b x b to its right; T is mt x b (the last stage).
+  double& A(int j, int r, int c) { return at(j, rows_before(j) + r, c); }
+  double& B(int j, int r, int c) { return at(j, rows_before(j) + r, cols(j) + c); }
+  double& T(int r, int c) { return at(N_, c_ + r, c); }
+  void clear() { std::fill(a_.begin(), a_.end(), 0.0); }
+
+  // Factor in place; false if a pivot is zero or not finite (singular Jacobian).
+  bool factor() {
+    for (int j = 0; j <= N_; ++j) {
+      const int rows = rows_of(j), ce = elim(j), w = j == N_ ? b_ : ce + b_;
+      if (j > 0) {  // carried rows of stage j - 1 (its last c rows, their part on z_j)
+        const int pce = elim(j - 1);
+        for (int r = 0; r < c_; ++r) {
+          for (int c = 0; c < b_; ++c) at(j, r, c) = at(j - 1, pce + r, pce + c);
+          for (int c = b_; c < W_; ++c) at(j, r, c) = 0.0;
+        }
+      }
+      int* piv = &piv_[static_cast<size_t>(j) * R_];
+      for (int k = 0; k < ce; ++k) {
+        int p = k;
+        double best = std::fabs(at(j, k, k));
+        for (int r = k + 1; r < rows; ++r)
+          if (std::fabs(at(j, r, k)) > best) best = std::fabs(at(j, r, k)), p = r;
+        if (!(best > 0) || !std::isfinite(best)) return false;
+        piv[k] = p;
+        // Columns from k on only: the multipliers of earlier columns stay where they were
+        // computed, as solve() applies swaps and eliminations interleaved.
+        if (p != k)
+          for (int c = k; c < w; ++c) std::swap(at(j, k, c), at(j, p, c));
+        const double inv = 1.0 / at(j, k, k);
+        const double* rk = &at(j, k, 0);
+        for (int r = k + 1; r < rows; ++r) {
+          double* rr = &at(j, r, 0);
+          const double l = rr[k] * inv;
+          rr[k] = l;
+          if (l != 0.0)
+            for (int c = k + 1; c < w; ++c) rr[c] -= l * rk[c];
+        }
+      }
+    }
+    return true;
+  }
+
+  // Solve in place: x (m0 + b N values) holds the right-hand side stacked as the rows are
+  // (interval 0 .. N-1, then the end rows) and returns z_0, z_1, .., z_N stacked. z_j starts
+  // at b j - c (z_0 at 0): behind interval j's rows, which are read before it is written.
+  void solve(double* x) const {
+    double* s = carry_.data();
+    for (int j = 0; j <= N_; ++j) {
+      const int rows = rows_of(j), ce = elim(j);
+      // s: the c values carried from stage j - 1 (moved to the front), then this stage's rows.
+      const int own = j == 0 ? 0 : c_;
+      if (j > 0)
+        for (int r = 0; r < c_; ++r) s[r] = s[elim(j - 1) + r];
+      const int n_own = j == N_ ? m0_ : b_;
+      for (int r = 0; r < n_own; ++r) s[own + r] = x[b_ * j + r];
+      const int* piv = &piv_[static_cast<size_t>(j) * R_];
+      for (int k = 0; k < ce; ++k) {
+        if (piv[k] != k) std::swap(s[k], s[piv[k]]);
+        const double sk = s[k];
+        if (sk != 0.0)
+          for (int r = k + 1; r < rows; ++r) s[r] -= at(j, r, k) * sk;
+      }
+      double* g = x + z_offset(j);
+      for (int k = 0; k < ce; ++k) g[k] = s[k];
+    }
+    // Backward: the last stage is square; stage j's pivot rows couple z_j to z_j+1.
+    for (int j = N_; j >= 0; --j) {
+      const int ce = elim(j);
+      double* z = x + z_offset(j);
+      const double* zn = j == N_ ? nullptr : x + z_offset(j + 1);
+      for (int k = ce - 1; k >= 0; --k) {
+        const double* row = &at(j, k, 0);
+        double v = z[k];
+        for (int c = k + 1; c < ce; ++c) v -= row[c] * z[c];
+        if (zn)
+          for (int c = 0; c < b_; ++c) v -= row[ce + c] * zn[c];
+        z[k] = v / row[k];
+      }
+    }
+  }
+
+  int size() const { return m0_ + b_ * N_; }
+
+ private:
+  int cols(int j) const { return j == 0 ? m0_ : b_; }
+  int elim(int j) const { return j == 0 ? m0_ : b_; }            // columns stage j eliminates
+  int rows_of(int j) const { return j == 0 ? b_ : j == N_ ? b_ : R_; }
+  int rows_before(int j) const { return j == 0 ? 0 : c_; }
+  int z_offset(int j) const { return j == 0 ? 0 : b_ * j - c_; }
+  double& at(int j, int r, int c) { return a_[(static_cast<size_t>(j) * R_ + r) * W_ + c]; }
+  const double& at(int j, int r, int c) const { return a_[(static_cast<size_t>(j) * R_ + r) * W_ + c]; }
+  int N_ = 0, m0_ = 0, b_ = 0, c_ = 0, R_ = 0, W_ = 0;
+  std::vector<double> a_;
+  std::vector<int> piv_;
+  mutable std::vector<double> carry_;
+};
+
+}  // namespace softarm

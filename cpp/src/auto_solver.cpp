@@ -1,0 +1,75 @@
+#include "softarm/auto_solver.hpp"
+
+#include <algorithm>
+
+#include "softarm/solver_choice.hpp"
+
+namespace softarm {
+
+namespace {
+
+// The report of the last solver (its x and node states), with the work of those before it.
+SolveReport add(SolveReport last, const SolveReport& before) {
+  last.residual_evals += before.residual_evals;
+  last.lane_passes += before.lane_passes;
+  last.iterations += before.iterations;
+  last.jacobian_updates += before.jacobian_updates;
+  return last;
+}
+
+}  // namespace
+
+SolveReport AutoSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bool fresh) {
+  const Workspace& ws = ode.workspace();
+  const int N = ode.model().N();
+  const Eigen::Matrix<double, 6, 1> x0 = x;
+  if (ws.c0 == 0.0) {  // static: the load, not c0, makes it hard
+    keep_left_ = 0;
+    SolveReport r = single_.solve(ode, x, fresh);
+    if (r.converged) return r;
+    x = x0;
+    r = add(multiple_.solve(ode, x, fresh), r);
+    if (r.converged) return r;
+    x = x0;
+    collocation_.set_segments(N);
+    return add(collocation_.solve(ode, x, true), r);
+  }
+  collocation_.observe(ode);  // keep the predictions' histories (cheap copies)
+  const SensitivityEstimate est = estimate_sensitivity(ode.model(), ws);
+  if (ws.c0 != keep_c0_) keep_left_ = 0;
+  int M = choose_segments(est.exponent, N);
+  if (keep_left_ > 0) {
+    keep_left_--;
+    M = std::max(M, keep_segments_);
+  }
+  SolveReport r;
+  r.converged = false;
+  bool tried = false;
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    if (tried) {
+      const int more = attempt == 1 ? std::min(std::max(4 * M, 2), N) : N;
+      if (more <= M && attempt == 2) break;
+      if (more == M) continue;
+      M = more;
+      keep_c0_ = ws.c0;  // remember the count that was needed
+      keep_left_ = kKeep;
+      keep_segments_ = M;
+      x = x0;
+    }
+    tried = true;
+    SolveReport a;
+    if (M == 1) {
+      a = single_.solve(ode, x, fresh);
+    } else {
+      collocation_.set_segments(M);
+      collocation_.observe(ode);
+      a = collocation_.solve(ode, x, fresh);
+    }
+    r = attempt == 0 ? a : add(a, r);
+    if (r.converged) break;
+  }
+  r.sensitivity = est.exponent;
+  return r;
+}
+
+}  // namespace softarm

@@ -1,0 +1,423 @@
+#include "softarm/collocation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <Eigen/QR>
+
+#include "abd_lu.hpp"
+
+namespace softarm {
+
+namespace {
+
+constexpr int kZ = 18;  // unknowns per node j >= 1: p, rotation increment, n, m, q, w
+constexpr double kMaxTurn = 0.3;  // [rad] per Newton step and node
+constexpr double kMaxMove = 0.1;  // [L] per Newton step and node
+
+Mat3 expso3(const Vec3& th) {  // Rodrigues' formula
+  const double a = th.norm();
+  const Mat3 K = hat(th);
+  if (a < 1e-12) return Mat3::Identity() + K;
+  return Mat3::Identity() + (std::sin(a) / a) * K + ((1 - std::cos(a)) / (a * a)) * K * K;
+}
+
+Mat3 orthonormalize(Mat3 R) {  // Bjorck's iteration towards the nearest rotation
+  for (int i = 0; i < 3; ++i) R = R * (1.5 * Mat3::Identity() - 0.5 * R.transpose() * R);
+  return R;
+}
+
+Vec3 vee_skew(const Mat3& A) {  // 0.5 vee(A - A^T): small-angle rotation error
+  return 0.5 * Vec3(A(2, 1) - A(1, 2), A(0, 2) - A(2, 0), A(1, 0) - A(0, 1));
+}
+
+void store_node_state(const NodeStates& s, int j, State& o) {
+  o.segment<3>(0) = s.p[j];
+  Eigen::Map<Mat3>(o.data() + 3) = s.R[j];
+  o.segment<3>(12) = s.n[j];
+  o.segment<3>(15) = s.m[j];
+  o.segment<3>(18) = s.q[j];
+  o.segment<3>(21) = s.w[j];
+}
+
+}  // namespace
+
+struct CollocationSolver::Impl {
+  CollocationOptions opt;
+  ArcLength* ode = nullptr;
+  int N = 0, M = 0, n = 0;
+  double L = 0;
+  std::vector<int> jb;  // segment boundaries (node indices), M + 1 entries
+  double sc[kZ];        // physical = sc * scaled, per component of a node's unknowns and residuals
+
+  // Start states of the segments (Y[0] is the base) and their end states: iterate and trial.
+  std::vector<State> Y, Yt, Ye, Yet;
+  Eigen::Matrix<double, 6, 1> x, xt;  // scaled base unknowns
+  Eigen::VectorXd Rv, Rt, dz;         // residuals (18 per continuity, 6 at the tip), step
+  AbdLu lu;
+  bool jac_valid = false;
+  double jac_c0 = NAN;
+  long jac_sections = -1;
+  const ArcLength* jac_ode = nullptr;
+  long factorizations = 0;
+  long intervals = 0;  // RK4 intervals integrated in this solve
+
+  // Committed states at the segment starts of the last kHist steps (a ring, newest at head-1)
+  // for the prediction, and the candidates formed for the step being solved.
+  static constexpr int kOrder = WarmStart::kOrder, kWindow = WarmStart::kWindow;
+  static constexpr int kHist = kOrder + kWindow + 1, kCand = 2;
+  std::vector<State> hist[kHist], cand[kCand];
+  Eigen::Matrix<double, 6, 1> hx[kHist];  // scaled base unknowns of the same steps
+  int head = 0, count = 0, best = 0;
+  bool have[kCand] = {false, false};
+  long hist_step = -2, cand_step = -3, solved_step = -3;
+  double hist_c0 = NAN, solved_c0 = NAN;
+  const ArcLength* hist_ode = nullptr;
+  int back(int i) const { return (head - 1 - i + 2 * kHist) % kHist; }  // i = 0: newest
+
+  int requested = 0;  // set_segments
+  explicit Impl(const CollocationOptions& o) : opt(o) {}
+
+  // Sizes for N intervals in `segments` segments: allocates only when they change.
+  void prepare(ArcLength& o, int segments) {
+    ode = &o;
+    const int NN = o.model().N();
+    const int MM = std::clamp(segments, 2, NN);
+    if (NN == N && MM == M && !Y.empty()) return;
+    N = NN;
+    M = MM;
+    n = 6 + kZ * (M - 1);
+    L = o.model().spec().length;
+    jb.resize(M + 1);
+    for (int i = 0; i <= M; ++i) jb[i] = (i * N) / M;
+    for (auto* v : {&Y, &Yt, &Ye, &Yet}) v->assign(M, State::Zero());
+    for (auto& v : hist) v.assign(M, State::Zero());
+    for (auto& v : cand) v.assign(M, State::Zero());
+    head = 0;
+    Rv.setZero(n);
+    Rt.setZero(n);
+    dz.setZero(n);
+    lu.resize(M - 1, 6, kZ);
+    jac_valid = false;
+    count = 0;
+    hist_step = -2;
+  }
+
+  void set_scales(const Workspace& ws) {
+    // Positions by L, rotations in radians, n, m as the base unknowns (3.6). A velocity error
+    // dq at a segment start acts through rho A q_t = rho A (c0 q + q_h) of (3.1), (3.3) on the
+    // segment: q is scaled so that this force over a segment equals the force scale, w
+    // likewise per length L (as multiple_shooting.cpp).
+    const double fc = ode->force_scale(), mc = ode->moment_scale();
+    const double ell = L / M;
+    const double qc = ws.c0 > 0 ? fc / (ws.cache[0].rho_a * ws.c0 * ell) : L;
+    const double g[6] = {L, 1.0, fc, mc, qc, qc / L};
+    for (int i = 0; i < 6; ++i)
+      for (int k = 0; k < 3; ++k) sc[3 * i + k] = g[i];
+  }
+
+  // y (+) scaled step d: p, n, m, q, w additive, R right-multiplied by exp(theta).
+  void retract(const State& y, const double* d, State& out) const {
+    out = y;
+    for (int k = 0; k < 3; ++k) out[k] += sc[k] * d[k];
+    const Eigen::Map<const Mat3> R(y.data() + 3);
+    Eigen::Map<Mat3>(out.data() + 3) = R * expso3(Vec3(d[3], d[4], d[5]));
+    for (int k = 0; k < 12; ++k) out[12 + k] += sc[6 + k] * d[6 + k];
+  }
+
+  // Scaled continuity residual between a segment's end state ye and the next start ys.
+  void continuity(const State& ye, const State& ys, double* r) const {
+    for (int c = 0; c < 3; ++c) r[c] = (ye[c] - ys[c]) / sc[c];
+    const Eigen::Map<const Mat3> Re(ye.data() + 3), Rs(ys.data() + 3);
+    const Vec3 e = vee_skew(Rs.transpose() * Re);
+    for (int c = 0; c < 3; ++c) r[3 + c] = e[c];
+    for (int c = 0; c < 12; ++c) r[6 + c] = (ye[12 + c] - ys[12 + c]) / sc[6 + c];
+  }
+
+  // RK4 over segment i from start state y0 (3.1), (3.2); records nodes jb[i] .. jb[i+1]-1.
+  bool integrate(int i, const State& y0, State& ye) {
+    ye = y0;
+    intervals += jb[i + 1] - jb[i];
+    return ode->integrate(jb[i], jb[i + 1], ye);
+  }
+
+  // All residuals at (xs, Ys); end states into Yes. Records every node's outputs and every
+  // RK4 slot in ws.trial, as a single-shooting integration does.
+  bool residual(const Eigen::Matrix<double, 6, 1>& xs, std::vector<State>& Ys, std::vector<State>& Yes,
+                Eigen::VectorXd& r) {
+    ode->base_state(xs.data(), Ys[0]);
+    bool ok = true;
+    for (int i = 0; i < M; ++i) {
+      ok = integrate(i, Ys[i], Yes[i]) && ok;
+      if (i < M - 1) continuity(Yes[i], Ys[i + 1], r.data() + kZ * i);
+    }
+    ok = ode->tip_residual(Yes[M - 1], r.data() + kZ * (M - 1)) && ok;
+    return ok && r.allFinite();
+  }
+
+  // Difference Jacobian, block by block: a perturbation of segment start i changes the end of
+  // segment i (one segment integration) and the continuity target of segment i - 1 (none).
+  bool jacobian() {
+    jac_valid = false;
+    lu.clear();
+    double r[kZ];
+    State yp, ye;
+    for (int i = 0; i < M; ++i) {
+      const int nc = i == 0 ? 6 : kZ;
+      for (int c = 0; c < nc; ++c) {
+        double eps;
+        if (i == 0) {
+          eps = 1.5e-8 * std::max(1.0, std::fabs(x[c]));
+          xt = x;
+          xt[c] += eps;
+          ode->base_state(xt.data(), yp);
+        } else {
+          double d[kZ] = {0};
+          const double mag = c >= 3 && c < 6 ? 0.0 : std::fabs(Y[i][c < 3 ? c : c + 6] / sc[c]);
+          eps = 1.5e-8 * std::max(1.0, mag);
+          d[c] = eps;
+          retract(Y[i], d, yp);
+          continuity(Ye[i - 1], yp, r);
+          for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c) = (r[k] - Rv[kZ * (i - 1) + k]) / eps;
+        }
+        integrate(i, yp, ye);
+        if (i < M - 1) {
+          continuity(ye, Y[i + 1], r);
+          for (int k = 0; k < kZ; ++k) lu.A(i, k, c) = (r[k] - Rv[kZ * i + k]) / eps;
+        } else {
+          ode->tip_residual(ye, r);
+          for (int k = 0; k < 6; ++k) lu.T(k, c) = (r[k] - Rv[kZ * (M - 1) + k]) / eps;
+        }
+      }
+    }
+    factorizations++;
+    jac_valid = lu.factor();
+    return jac_valid;
+  }
+
+  // Trial point U + lam dz into (xt, Yt).
+  void trial_point(double lam) {
+    for (int k = 0; k < 6; ++k) xt[k] = x[k] + lam * dz[k];
+    double d[kZ];
+    for (int i = 1; i < M; ++i) {
+      const double* s = dz.data() + 6 + kZ * (i - 1);
+      for (int k = 0; k < kZ; ++k) d[k] = lam * s[k];
+      retract(Y[i], d, Yt[i]);
+    }
+  }
+
+  // Newton's method (as in multiple_shooting.cpp): a kept factorization must reduce |F|_2 by
+  // 2x per step, else it is refreshed at the current iterate; a fresh one takes Armijo
+  // backtracking steps. The last residual evaluated is the returned point's.
+  int newton(bool fresh, bool full_newton, long& iters) {
+    if (!residual(x, Y, Ye, Rv)) return -4;
+    double f2 = Rv.squaredNorm();
+    bool need_jac = fresh || !jac_valid;
+    bool jac_fresh = false;
+    while (Rv.lpNorm<Eigen::Infinity>() > opt.tol) {
+      if (iters >= opt.max_iterations) return -3;
+      if (need_jac) {
+        if (!jacobian()) return -2;
+        jac_fresh = true;
+        need_jac = false;
+      }
+      dz = -Rv;
+      lu.solve(dz.data());
+      if (!dz.allFinite()) return -2;
+      iters++;
+      // Trust region on the geometry: no segment start turns by more than kMaxTurn or moves by
+      // more than kMaxMove L in one Newton step.
+      double big = 0;
+      for (int i = 1; i < M; ++i) {
+        const double* d = dz.data() + 6 + kZ * (i - 1);
+        for (int k = 0; k < 3; ++k) big = std::max({big, std::fabs(d[k]) / kMaxMove, std::fabs(d[3 + k]) / kMaxTurn});
+      }
+      double lam = std::min(1.0, 1.0 / big), ft2 = INFINITY;
+      bool accepted = false;
+      for (int ls = 0; ls < (jac_fresh ? 20 : 1); ++ls) {
+        trial_point(lam);
+        ft2 = residual(xt, Yt, Yet, Rt) ? Rt.squaredNorm() : INFINITY;
+        if (jac_fresh ? ft2 <= (1.0 - 2e-4 * lam) * f2 : ft2 <= 0.25 * f2) {
+          accepted = true;
+          break;
+        }
+        const double lq = std::isfinite(ft2) ? lam * lam * f2 / (ft2 - f2 + 2 * lam * f2) : 0.1 * lam;
+        lam = std::clamp(lq, 0.1 * lam, 0.5 * lam);
+      }
+      if (!accepted) {
+        if (jac_fresh) {
+          residual(x, Y, Ye, Rv);  // record the outputs of the returned point
+          return -1;
+        }
+        need_jac = true;  // the kept factorization no longer serves: retake it here
+        residual(x, Y, Ye, Rv);  // end states and recordings of the current iterate
+        continue;
+      }
+      const double ratio = std::sqrt(ft2 / f2);
+      x = xt;
+      Y.swap(Yt);
+      Ye.swap(Yet);
+      Rv.swap(Rt);
+      f2 = ft2;
+      need_jac = full_newton || (!jac_fresh && ratio > opt.refresh_ratio);
+      jac_fresh = false;
+    }
+    return 0;
+  }
+
+  // ---- prediction ---------------------------------------------------------------------------
+
+  double scaled_distance(const std::vector<State>& a, const std::vector<State>& b) const {
+    double e = 0;
+    for (int i = 1; i < M; ++i) {
+      for (int k = 0; k < 3; ++k) e = std::max(e, std::fabs(a[i][k] - b[i][k]) / sc[k]);
+      for (int k = 3; k < 12; ++k) e = std::max(e, std::fabs(a[i][k] - b[i][k]));
+      for (int k = 12; k < 24; ++k) e = std::max(e, std::fabs(a[i][k] - b[i][k]) / sc[k - 6]);
+    }
+    return e;
+  }
+
+  void observe(ArcLength& o, int segments) {
+    const Workspace& ws = o.workspace();
+    if (ws.c0 == 0.0) return;
+    prepare(o, segments);
+    const long k = ws.steps_since_rest;
+    if (k == hist_step && hist_c0 == ws.c0 && hist_ode == &o) return;
+    const bool extends = k == hist_step + 1 && hist_c0 == ws.c0 && hist_ode == &o && k > 0;
+    if (!extends) {
+      count = 0;
+      best = 0;
+      cand_step = -3;
+    }
+    std::vector<State>& h = hist[head];
+    for (int i = 0; i < M; ++i) store_node_state(ws.cur, jb[i], h[i]);
+    for (int c = 0; c < 3; ++c) {
+      hx[head][c] = ws.cur.n[0][c] / ode->force_scale();
+      hx[head][3 + c] = ws.cur.m[0][c] / ode->moment_scale();
+    }
+    head = (head + 1) % kHist;
+    count = std::min(count + 1, kHist);
+    if (extends && cand_step == k - 1) {  // score last step's candidates against its solution
+      set_scales(ws);
+      double e_best = INFINITY;
+      for (int c = 0; c < kCand; ++c) {
+        if (!have[c]) continue;
+        const double e = scaled_distance(h, cand[c]);
+        if (e < e_best) e_best = e, best = c;
+      }
+    }
+    hist_step = k;
+    hist_c0 = ws.c0;
+    hist_ode = &o;
+  }
+
+  // Candidates: the last solution, and the linear prediction of warm_start.hpp: the
+  // step-to-step differences of a linear, time-invariant rod share one characteristic
+  // polynomial, so coefficients fitted to the base unknowns predict every segment start.
+  // (Linear and quadratic extrapolation were tried: they amplify the trapezoidal rule's
+  // period-2 rate mode, and the runs left the physical solution.)
+  void predict() {
+    cand_step = hist_step;
+    have[0] = count >= 1;
+    cand[0] = hist[back(0)];
+    have[1] = false;
+    if (count >= kHist) {
+      Eigen::Matrix<double, 6 * kWindow, kOrder> A;
+      Eigen::Matrix<double, 6 * kWindow, 1> b;
+      auto d = [&](int i) { return hx[back(i)] - hx[back(i + 1)]; };
+      for (int w = 0; w < kWindow; ++w) {
+        b.segment<6>(6 * w) = d(w);
+        for (int i = 0; i < kOrder; ++i) A.block<6, 1>(6 * w, i) = d(w + 1 + i);
+      }
+      if (b.lpNorm<Eigen::Infinity>() > 0) {
+        const Eigen::ColPivHouseholderQR<Eigen::Matrix<double, 6 * kWindow, kOrder>> qr(A);
+        const Eigen::Matrix<double, kOrder, 1> a = qr.solve(b);
+        if (a.allFinite()) {
+          have[1] = true;
+          for (int j = 0; j < M; ++j) {
+            State next = hist[back(0)][j];
+            for (int i = 0; i < kOrder; ++i) next += a[i] * (hist[back(i)][j] - hist[back(i + 1)][j]);
+            Eigen::Map<Mat3> R(next.data() + 3);
+            R = orthonormalize(R);
+            cand[1][j] = next;
+          }
+        }
+      }
+    }
+    if (!have[best]) best = 0;
+  }
+
+  void initial_guess(const Workspace& ws, const Eigen::Matrix<double, 6, 1>& xg, bool predicted) {
+    if (predicted) {
+      const std::vector<State>& c = cand[best];
+      for (int i = 1; i < M; ++i) Y[i] = c[i];
+      for (int k = 0; k < 3; ++k) {
+        x[k] = c[0][12 + k] / ode->force_scale();
+        x[3 + k] = c[0][15 + k] / ode->moment_scale();
+      }
+    } else {
+      for (int i = 1; i < M; ++i) store_node_state(ws.cur, jb[i], Y[i]);
+      x = xg;
+    }
+  }
+};
+
+CollocationSolver::CollocationSolver(const CollocationOptions& opt) : impl_(new Impl(opt)) {}
+CollocationSolver::~CollocationSolver() = default;
+void CollocationSolver::observe(ArcLength& ode) {
+  Impl& s = *impl_;
+  s.observe(ode, s.requested > 0 ? s.requested : s.opt.segments > 0 ? s.opt.segments : ode.model().N());
+}
+long CollocationSolver::factorizations() const { return impl_->factorizations; }
+
+void CollocationSolver::set_segments(int M) { impl_->requested = M; }
+int CollocationSolver::segments() const { return impl_->M; }
+
+SolveReport CollocationSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& xg, bool fresh) {
+  Impl& s = *impl_;
+  const int want = s.requested > 0 ? s.requested : s.opt.segments > 0 ? s.opt.segments : ode.model().N();
+  s.prepare(ode, want);
+  s.intervals = 0;
+  const long fact0 = s.factorizations;
+  const Workspace& ws = ode.workspace();
+  const bool dynamic = ws.c0 != 0.0;
+  const bool retry = dynamic && ws.steps_since_rest == s.solved_step && s.solved_c0 == ws.c0 &&
+                     s.hist_ode == &ode;
+  if (dynamic) {
+    s.observe(ode, want);
+    if (!retry) s.predict();
+  }
+  s.solved_step = dynamic ? ws.steps_since_rest : -3;
+  s.solved_c0 = ws.c0;
+  s.set_scales(ws);
+  const bool stale = s.jac_c0 != ws.c0 || s.jac_sections != ws.sections_version || s.jac_ode != &ode;
+  s.initial_guess(ws, xg, dynamic && !retry);
+  long iters = 0;
+  int flag = s.newton(fresh || stale || retry || !dynamic, retry || !dynamic, iters);
+  s.jac_c0 = ws.c0;
+  s.jac_sections = ws.sections_version;
+  s.jac_ode = &ode;
+  if (flag != 0 && !retry && dynamic) {
+    // Second attempt from the last committed state, full Newton.
+    s.initial_guess(ws, xg, false);
+    long more = 0;
+    flag = s.newton(true, true, more);
+    iters += more;
+  }
+  xg = s.x;
+  SolveReport rep;
+  rep.flag = flag;
+  rep.iterations = static_cast<int>(iters);
+  rep.residual_evals = static_cast<int>((s.intervals + s.N - 1) / s.N);  // full-rod integrations
+  double rmax = 0;
+  for (int i = 0; i < s.n; ++i) rmax = std::max(rmax, std::isfinite(s.Rv[i]) ? std::fabs(s.Rv[i]) : INFINITY);
+  rep.residual = rmax;
+  rep.converged = flag == 0 && rmax <= s.opt.tol;
+  rep.method = SolveMethod::Collocation;
+  rep.segments = s.M;
+  rep.jacobian_updates = static_cast<int>(s.factorizations - fact0);
+  return rep;
+}
+
+}  // namespace softarm
