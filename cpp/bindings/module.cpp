@@ -128,6 +128,7 @@ nb::dict report_dict(const SolveReport& r) {
   d["sensitivity_exponent"] = r.sensitivity;
   d["substeps"] = r.substeps;
   d["jacobian_updates"] = r.jacobian_updates;
+  d["arc_length_scheme"] = r.trapezoidal ? "trapezoidal" : "rk4";
   return d;
 }
 
@@ -187,10 +188,11 @@ NB_MODULE(_core, m) {
         co.tol = tol;
         co.max_iterations = max_iterations;
         co.segments = segments;
-        if (solver == "collocation") bs = std::make_unique<CollocationSolver>(co);
+        if (solver == "collocation_trapezoidal") co.scheme = ArcLengthScheme::Trapezoidal;
+        if (solver == "collocation" || solver == "collocation_trapezoidal") bs = std::make_unique<CollocationSolver>(co);
         else if (solver == "auto") bs = std::make_unique<AutoSolver>(o, mo, co);
         else if (!bs)
-          throw InvalidArgument("solver must be 'auto', 'shooting', 'multiple_shooting' or 'collocation', got '" +
+          throw InvalidArgument("solver must be 'auto', 'shooting', 'multiple_shooting', 'collocation' or 'collocation_trapezoidal', got '" +
                                 solver + "'");
         new (self) Simulator(model, dt, alpha, std::move(bs));
       }, "model"_a, "dt"_a, "alpha"_a, "solver"_a = "auto", "tol"_a = ShootingOptions{}.tol,
@@ -212,6 +214,8 @@ NB_MODULE(_core, m) {
         s.solve_static(k);
       }, "continuation_steps"_a = 1)
       .def("reset", &Simulator::reset, "t"_a = 0.0)
+      .def_prop_rw("max_substeps", &Simulator::max_substeps, &Simulator::set_max_substeps,
+                   "A failed step is retried in 2, 4, .. up to this many substeps (1: off).")
       .def("set_dim_scale", &Simulator::set_dim_scale, "scale"_a)
       .def_prop_ro("time", &Simulator::time)
       .def_prop_ro("dt", &Simulator::dt)

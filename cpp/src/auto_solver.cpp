@@ -25,6 +25,8 @@ SolveReport AutoSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bo
   const Eigen::Matrix<double, 6, 1> x0 = x;
   if (ws.c0 == 0.0) {  // static: the load, not c0, makes it hard
     keep_left_ = 0;
+    trapezoidal_run_ = false;
+    collocation_.set_scheme(ArcLengthScheme::RK4);
     SolveReport r = single_.solve(ode, x, fresh);
     if (r.converged) return r;
     x = x0;
@@ -42,6 +44,17 @@ SolveReport AutoSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bo
     keep_left_--;
     M = std::max(M, keep_segments_);
   }
+  auto trapezoidal = [&](const SolveReport& before) {
+    collocation_.set_scheme(ArcLengthScheme::Trapezoidal);
+    collocation_.observe(ode);
+    x = x0;
+    SolveReport t = add(collocation_.solve(ode, x, fresh), before);
+    if (t.converged) trapezoidal_run_ = true;
+    t.sensitivity = est.exponent;
+    return t;
+  };
+  if (trapezoidal_run_ || est.per_interval > kTrapezoidalPerInterval) return trapezoidal(SolveReport{});
+  collocation_.set_scheme(ArcLengthScheme::RK4);
   SolveReport r;
   r.converged = false;
   bool tried = false;
@@ -68,6 +81,7 @@ SolveReport AutoSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bo
     r = attempt == 0 ? a : add(a, r);
     if (r.converged) break;
   }
+  if (!r.converged) return trapezoidal(r);
   r.sensitivity = est.exponent;
   return r;
 }

@@ -28,6 +28,19 @@ Mat3 orthonormalize(Mat3 R) {  // Bjorck's iteration towards the nearest rotatio
   return R;
 }
 
+// Inverse of the Cayley map cay(a) = (I - a^/2)^-1 (I + a^/2): a = 2 vee(E - E^T) / (1 + tr E).
+Vec3 cayley_log(const Mat3& E) {
+  const Vec3 s(E(2, 1) - E(1, 2), E(0, 2) - E(2, 0), E(1, 0) - E(0, 1));
+  return (2.0 / (1.0 + E.trace())) * s;
+}
+
+// u from R_s = R u^ (3.2): u = vee(R^T R_s).
+Vec3 curvature(const State& y, const State& dy) {
+  const Eigen::Map<const Mat3> R(y.data() + 3), Rs(dy.data() + 3);
+  const Mat3 U = R.transpose() * Rs;
+  return 0.5 * Vec3(U(2, 1) - U(1, 2), U(0, 2) - U(2, 0), U(1, 0) - U(0, 1));
+}
+
 Vec3 vee_skew(const Mat3& A) {  // 0.5 vee(A - A^T): small-angle rotation error
   return 0.5 * Vec3(A(2, 1) - A(1, 2), A(0, 2) - A(2, 0), A(1, 0) - A(0, 1));
 }
@@ -77,20 +90,24 @@ struct CollocationSolver::Impl {
   int back(int i) const { return (head - 1 - i + 2 * kHist) % kHist; }  // i = 0: newest
 
   int requested = 0;  // set_segments
-  explicit Impl(const CollocationOptions& o) : opt(o) {}
+  bool trap = false, trap_wanted = false;  // the trapezoidal rule in arc length (set_scheme)
+  explicit Impl(const CollocationOptions& o) : opt(o), trap_wanted(o.scheme == ArcLengthScheme::Trapezoidal) {}
 
   // Sizes for N intervals in `segments` segments: allocates only when they change.
+  // With the trapezoidal scheme every node is a "segment start" (M = N + 1 of them; the last
+  // one, node N, carries the tip conditions).
   void prepare(ArcLength& o, int segments) {
     ode = &o;
     const int NN = o.model().N();
-    const int MM = std::clamp(segments, 2, NN);
-    if (NN == N && MM == M && !Y.empty()) return;
+    const int MM = trap_wanted ? NN + 1 : std::clamp(segments, 2, NN);
+    if (NN == N && MM == M && trap == trap_wanted && !Y.empty()) return;
+    trap = trap_wanted;
     N = NN;
     M = MM;
     n = 6 + kZ * (M - 1);
     L = o.model().spec().length;
     jb.resize(M + 1);
-    for (int i = 0; i <= M; ++i) jb[i] = (i * N) / M;
+    for (int i = 0; i <= M; ++i) jb[i] = trap ? std::min(i, N) : (i * N) / M;
     for (auto* v : {&Y, &Yt, &Ye, &Yet}) v->assign(M, State::Zero());
     for (auto& v : hist) v.assign(M, State::Zero());
     for (auto& v : cand) v.assign(M, State::Zero());
@@ -135,6 +152,17 @@ struct CollocationSolver::Impl {
     for (int c = 0; c < 12; ++c) r[6 + c] = (ye[12 + c] - ys[12 + c]) / sc[6 + c];
   }
 
+  // Scaled trapezoidal-rule residual of interval j between nodes a = j and b = j + 1:
+  // y_b - y_a = ds/2 (f(y_a) + f(y_b)) and R_b = R_a cay(ds/2 (u_a + u_b)).
+  void interval(const State& ya, const State& yb, const State& fa, const State& fb, double* r) const {
+    const double hh = 0.5 * ode->model().ds();
+    for (int k = 0; k < 3; ++k) r[k] = (yb[k] - ya[k] - hh * (fa[k] + fb[k])) / sc[k];
+    const Eigen::Map<const Mat3> Ra(ya.data() + 3), Rb(yb.data() + 3);
+    const Vec3 e = cayley_log(Ra.transpose() * Rb) - hh * (curvature(ya, fa) + curvature(yb, fb));
+    for (int k = 0; k < 3; ++k) r[3 + k] = e[k];
+    for (int k = 0; k < 12; ++k) r[6 + k] = (yb[12 + k] - ya[12 + k] - hh * (fa[12 + k] + fb[12 + k])) / sc[6 + k];
+  }
+
   // RK4 over segment i from start state y0 (3.1), (3.2); records nodes jb[i] .. jb[i+1]-1.
   bool integrate(int i, const State& y0, State& ye) {
     ye = y0;
@@ -148,6 +176,14 @@ struct CollocationSolver::Impl {
                 Eigen::VectorXd& r) {
     ode->base_state(xs.data(), Ys[0]);
     bool ok = true;
+    if (trap) {  // Ye holds the rates f(y) at the nodes
+      for (int j = 0; j < N; ++j) ode->node_rate(j, Ys[j], Yes[j], true);
+      ode->node_rate(N, Ys[N], Yes[N], true);
+      for (int j = 0; j < N; ++j) interval(Ys[j], Ys[j + 1], Yes[j], Yes[j + 1], r.data() + kZ * j);
+      intervals += N / 4 + 1;  // N + 1 stage evaluations: about a quarter of an RK4 sweep
+      ok = ode->tip_residual(Ys[N], r.data() + kZ * N);
+      return ok && r.allFinite();
+    }
     for (int i = 0; i < M; ++i) {
       ok = integrate(i, Ys[i], Yes[i]) && ok;
       if (i < M - 1) continuity(Yes[i], Ys[i + 1], r.data() + kZ * i);
@@ -178,8 +214,25 @@ struct CollocationSolver::Impl {
           eps = 1.5e-8 * std::max(1.0, mag);
           d[c] = eps;
           retract(Y[i], d, yp);
-          continuity(Ye[i - 1], yp, r);
-          for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c) = (r[k] - Rv[kZ * (i - 1) + k]) / eps;
+          if (!trap) {
+            continuity(Ye[i - 1], yp, r);
+            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c) = (r[k] - Rv[kZ * (i - 1) + k]) / eps;
+          }
+        }
+        if (trap) {  // a node's perturbation changes its rate only: intervals i - 1 and i
+          ode->node_rate(i, yp, ye, false);
+          if (i >= 1) {
+            interval(Y[i - 1], yp, Ye[i - 1], ye, r);
+            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c) = (r[k] - Rv[kZ * (i - 1) + k]) / eps;
+          }
+          if (i < N) {
+            interval(yp, Y[i + 1], ye, Ye[i + 1], r);
+            for (int k = 0; k < kZ; ++k) lu.A(i, k, c) = (r[k] - Rv[kZ * i + k]) / eps;
+          } else {
+            ode->tip_residual(yp, r);
+            for (int k = 0; k < 6; ++k) lu.T(k, c) = (r[k] - Rv[kZ * N + k]) / eps;
+          }
+          continue;
         }
         integrate(i, yp, ye);
         if (i < M - 1) {
@@ -372,6 +425,10 @@ void CollocationSolver::observe(ArcLength& ode) {
 long CollocationSolver::factorizations() const { return impl_->factorizations; }
 
 void CollocationSolver::set_segments(int M) { impl_->requested = M; }
+void CollocationSolver::set_scheme(ArcLengthScheme scheme) { impl_->trap_wanted = scheme == ArcLengthScheme::Trapezoidal; }
+ArcLengthScheme CollocationSolver::scheme() const {
+  return impl_->trap ? ArcLengthScheme::Trapezoidal : ArcLengthScheme::RK4;
+}
 int CollocationSolver::segments() const { return impl_->M; }
 
 SolveReport CollocationSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& xg, bool fresh) {
@@ -415,7 +472,8 @@ SolveReport CollocationSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>
   rep.residual = rmax;
   rep.converged = flag == 0 && rmax <= s.opt.tol;
   rep.method = SolveMethod::Collocation;
-  rep.segments = s.M;
+  rep.segments = s.trap ? s.N : s.M;
+  rep.trapezoidal = s.trap;
   rep.jacobian_updates = static_cast<int>(s.factorizations - fact0);
   return rep;
 }

@@ -14,6 +14,7 @@ Simulator::Simulator(const RodModel& model, double dt, double alpha,
     throw InvalidArgument("alpha (BDF-alpha parameter) must be in [-0.5, 0]");
   if (!solver_) solver_ = std::make_unique<ShootingSolver>();
   reset(0.0);
+  save_state();  // sizes the substepping buffers once
 }
 
 void Simulator::reset(double t) {
@@ -106,7 +107,7 @@ void Simulator::update_history(bool dynamic) {
   }
 }
 
-void Simulator::throw_failure(const char* what) const {
+[[noreturn]] void Simulator::throw_failure(const char* what) const {
   std::ostringstream m;
   m << what << " did not converge at t = " << ws_.t << " s: scaled tip residual " << report_.residual
     << " after " << report_.iterations << " iterations (solver flag " << report_.flag
@@ -141,24 +142,23 @@ void Simulator::commit(bool at_rest) {
   std::swap(ws_.cur, ws_.trial);
 }
 
-const SolveReport& Simulator::step() {
+bool Simulator::attempt(double h, bool startup) {
   // BDF-alpha coefficients (Till et al. 2019); alpha = 0 gives (3.3). The first step after rest
   // of a two-step formula is an implicit Euler step; the trapezoidal rule (alpha = -0.5) needs
   // only X and X_t, which are exact at rest.
-  const bool startup = ws_.steps_since_rest == 0 && alpha_ != -0.5;
-  if (startup) {
-    ws_.c0 = 1.0 / dt_;
-    ws_.c1 = -1.0 / dt_;
+  if (startup && alpha_ != -0.5) {
+    ws_.c0 = 1.0 / h;
+    ws_.c1 = -1.0 / h;
     ws_.c2 = 0.0;
     ws_.d1 = 0.0;
   } else {
-    ws_.c0 = (1.5 + alpha_) / (dt_ * (1.0 + alpha_));
-    ws_.c1 = -2.0 / dt_;
-    ws_.c2 = (0.5 + alpha_) / (dt_ * (1.0 + alpha_));
+    ws_.c0 = (1.5 + alpha_) / (h * (1.0 + alpha_));
+    ws_.c1 = -2.0 / h;
+    ws_.c2 = (0.5 + alpha_) / (h * (1.0 + alpha_));
     ws_.d1 = alpha_ / (1.0 + alpha_);
   }
   const double t_old = ws_.t;
-  ws_.t = t_old + dt_;
+  ws_.t = t_old + h;
   ws_.load_scale = 1.0;
   fill_caches();
   update_history(true);
@@ -172,19 +172,79 @@ const SolveReport& Simulator::step() {
   report_ = solver_->solve(ode_, x, new_c0);
   if (!report_.converged) {
     x = ws_.warm_start.last();
-    const int evals = report_.residual_evals, passes = report_.lane_passes;
+    const SolveReport first = report_;
     report_ = solver_->solve(ode_, x, true);
-    report_.residual_evals += evals;
-    report_.lane_passes += passes;
+    report_.residual_evals += first.residual_evals;
+    report_.lane_passes += first.lane_passes;
+    report_.jacobian_updates += first.jacobian_updates;
   }
   if (!report_.converged) {
     ws_.t = t_old;
-    throw_failure("time step");
+    return false;
   }
   commit(false);
   ws_.warm_start.accept(x);
   ws_.steps_since_rest++;
-  return report_;
+  return true;
+}
+
+void Simulator::set_max_substeps(int k) {
+  if (k < 1) throw InvalidArgument("max_substeps must be >= 1 (1: no substepping)");
+  max_substeps_ = k;
+}
+
+void Simulator::save_state() {
+  saved_.slot_cur = ws_.slot_cur;
+  saved_.slot_prev = ws_.slot_prev;
+  saved_.slot_rate = ws_.slot_rate;
+  saved_.cur = ws_.cur;
+  saved_.t = ws_.t;
+  saved_.steps = ws_.steps_since_rest;
+  saved_.warm_start = ws_.warm_start;
+  saved_.c0_last = ws_.c0_last_solve;
+}
+
+void Simulator::restore_state() {
+  ws_.slot_cur = saved_.slot_cur;
+  ws_.slot_prev = saved_.slot_prev;
+  ws_.slot_rate = saved_.slot_rate;
+  ws_.cur = saved_.cur;
+  ws_.t = saved_.t;
+  ws_.steps_since_rest = saved_.steps;
+  ws_.warm_start = saved_.warm_start;
+  ws_.c0_last_solve = saved_.c0_last;
+}
+
+const SolveReport& Simulator::step() {
+  if (attempt(dt_, ws_.steps_since_rest == 0)) return report_;
+  SolveReport failed = report_;
+  if (max_substeps_ > 1) {
+    save_state();
+    for (int k = 2; k <= max_substeps_; k *= 2) {
+      int evals = 0, iters = 0;
+      bool ok = true;
+      for (int i = 0; i < k && ok; ++i) {
+        ok = attempt(dt_ / k, i == 0);
+        evals += report_.residual_evals;
+        iters += report_.iterations;
+      }
+      if (ok) {
+        // Continue at dt: the BDF formula needs the state one dt back, which is t_n.
+        ws_.slot_prev = saved_.slot_cur;
+        ws_.t = saved_.t + dt_;  // without the rounding of k additions
+        ws_.steps_since_rest = saved_.steps + 1;
+        ws_.warm_start.restart(ws_.warm_start.last());
+        report_.residual_evals = evals;
+        report_.iterations = iters;
+        report_.substeps = k;
+        return report_;
+      }
+      failed = report_;
+      restore_state();
+    }
+  }
+  report_ = failed;
+  throw_failure("time step");
 }
 
 const SolveReport& Simulator::solve_static(int continuation_steps) {

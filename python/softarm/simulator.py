@@ -64,10 +64,16 @@ class Simulator:
     tip_mass : float
         Point mass at the free end [kg].
     solver : str
-        "auto" (single shooting, multiple shooting where it fails), "shooting" (the
-        dissertation's single shooting only) or "multiple_shooting".
+        "auto" (default): the method of each step chosen from the shooting sensitivity
+        exp(lambda L) (lambda from shear and bending at this dt, cpp/include/softarm/
+        solver_choice.hpp): single shooting where lambda L <= 12, else ceil(lambda L / 4)
+        shooting segments, down to one interval per segment (collocation over all nodes), with
+        more segments after a failure. "shooting" (the dissertation's single shooting only),
+        "multiple_shooting" (banded LU, ``segments`` fixed) or "collocation" (``segments``
+        fixed, default N). ``last_report`` says what was used.
     segments : int
-        Number of multiple-shooting segments (0: about 5 intervals each, 2..8).
+        Segments for "multiple_shooting" (0: about 5 intervals each, 2..8) or "collocation"
+        (0: N, one RK4 interval per segment).
     tol : float
         Shooting tolerance on the scaled tip residual (force / (E I / L^2), moment / (E I / L)).
     jacobian : str
@@ -75,13 +81,17 @@ class Simulator:
         of every step, integrated 4 guesses at a time, then Broyden updates: about one Newton
         iteration per step with the warm-start prediction) or "broyden" (Broyden updates kept
         across steps, refreshed after slow steps).
+    max_substeps : int
+        A step whose solve fails is retried in 2, 4, .. up to this many substeps of dt / k
+        (default 8; 1 turns it off). ``last_report["substeps"]`` says how many were taken; the
+        run then continues at dt. A step that fails even so raises ConvergenceError.
     """
 
     def __init__(self, rod: Rod, dt: float, alpha: float = 0.0, *, gravity=(0.0, 0.0, 0.0),
                  fluid_density: float = 0.0, drag=0.0, tip_mass: float = 0.0,
                  solver: str = "auto", segments: int = 0,
                  tol: float | None = None, max_iterations: int | None = None,
-                 jacobian: str = "fresh"):
+                 jacobian: str = "fresh", max_substeps: int = 8):
         if not isinstance(rod, Rod):
             raise TypeError(f"rod must be a softarm.Rod, got {type(rod).__name__}")
         for name, val in (("dt", dt), ("alpha", alpha)):
@@ -100,7 +110,11 @@ class Simulator:
             kw["tol"] = float(tol)
         if max_iterations is not None:
             kw["max_iterations"] = int(max_iterations)
+        if isinstance(max_substeps, bool) or not isinstance(max_substeps, (int, np.integer)) \
+                or max_substeps < 1:
+            raise ValueError(f"max_substeps must be an integer >= 1 (1: off), got {max_substeps!r}")
         self._sim = core.Simulator(self.model, float(dt), float(alpha), **kw)
+        self._sim.max_substeps = int(max_substeps)
         self._area0 = rod.area()
         self.gravity = gravity
         self.fluid_density = fluid_density
@@ -309,7 +323,14 @@ class Simulator:
 
     @property
     def last_report(self) -> dict:
-        """Solver report of the last step: converged, iterations, residual_evals, residual."""
+        """Solver report of the last step (a dict).
+
+        converged, iterations (Newton), residual_evals (full-rod integrations), lane_passes,
+        residual (scaled max-norm), flag, solver ("shooting", "multiple_shooting" or
+        "collocation": what solved the step), segments (1 for single shooting, N for
+        collocation over all nodes), sensitivity_exponent (the estimate lambda L "auto" chose
+        from), substeps (1 unless the step was retried in substeps), jacobian_updates.
+        """
         return self._sim.last_report
 
     @property

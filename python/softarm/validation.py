@@ -286,3 +286,112 @@ def all_cases(quick: bool = False) -> list[dict]:
     if not quick:
         rows += cantilever_frequency_cases()
     return [r.record() for r in rows]
+
+
+# ----- soft arms at control-rate steps (issue 10, items 1 and 5; solver owner) ---------------
+# Rows whose case names start with "soft_arm_": the convergence grid of the boundary-value
+# solve, and the long undamped energy runs. Each grid row records whether every step of the
+# run converged (computed = steps completed, expected = steps asked for), with the largest and
+# mean Newton iteration counts, what solver="auto" picked, and the substeps it needed.
+
+SOFT_ARM_LENGTH = 0.2   # [m]
+SOFT_ARM_RADIUS = 0.01  # [m]
+SOFT_ARM_DENSITY = 1100.0  # [kg/m^3], a silicone or hydrogel; heavier than water
+SOFT_ARM_DAMPING_TIME = 0.01  # [s] for the damped scheme (B = tau K, (3.9))
+WATER_DENSITY = 1000.0
+
+
+def soft_arm(N: int, gravity_number: float, in_water: bool = False, tau: float = 0.0) -> Rod:
+    """The soft test arm of issue 10: L 0.2 m, r 1 cm, clamped horizontally (local z along +x).
+
+    E is set by the gravity number Gamma = (rho - rho_w) g A L^3 / (E I), with the weight net
+    of buoyancy: Gamma 1000 in air is E = 3.4 kPa, Gamma 10 is 345 kPa, Gamma 0.1 is 34.5 MPa.
+    """
+    net = SOFT_ARM_DENSITY - (WATER_DENSITY if in_water else 0.0)
+    A = np.pi * SOFT_ARM_RADIUS**2
+    I = np.pi * SOFT_ARM_RADIUS**4 / 4
+    E = net * 9.81 * A * SOFT_ARM_LENGTH**3 / (gravity_number * I)
+    horizontal = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    return Rod(length=SOFT_ARM_LENGTH, N=N, E=E, density=SOFT_ARM_DENSITY, radius=SOFT_ARM_RADIUS,
+               tau=tau, base_rotation=horizontal)
+
+
+SOFT_ARM_SCHEMES = {"bdf2": (0.0, 0.0), "trapezoidal": (-0.5, 0.0), "damped": (0.0, SOFT_ARM_DAMPING_TIME)}
+
+
+def soft_arm_run(N: int, dt: float, scheme: str, gravity_number: float, in_water: bool,
+                 start: str, duration: float) -> dict:
+    """One released soft arm under gravity with solver="auto"; a flat record of the run.
+
+    start "straight": released from the straight horizontal rod; "bent": from the static arc
+    of a tip moment (a quarter circle curling up, without gravity), the moment removed and
+    gravity switched on at t = 0. In water: buoyancy and the square-law drag of (3.22) with
+    the hydrogel arm's coefficient (Section 3.2.5).
+    """
+    from softarm import presets  # the drag coefficient; presets imports Rod only
+    alpha, tau = SOFT_ARM_SCHEMES[scheme]
+    rod = soft_arm(N, gravity_number, in_water, tau)
+    sim = Simulator(rod, dt=dt, alpha=alpha, solver="auto",
+                    fluid_density=WATER_DENSITY if in_water else 0.0,
+                    drag=presets.hydrogel_drag_coefficient() if in_water else 0.0)
+    if start == "bent":
+        EI = rod.E * np.pi * SOFT_ARM_RADIUS**4 / 4
+        sim.tip_moment = (0.0, -0.5 * np.pi * EI / SOFT_ARM_LENGTH, 0.0)
+        sim.solve_static(4)
+        sim.tip_moment = (0.0, 0.0, 0.0)
+    elif start != "straight":
+        raise ValueError(f"start must be 'straight' or 'bent', got {start!r}")
+    sim.gravity = (0.0, 0.0, -9.81)
+    n_steps = int(round(duration / dt))
+    iters, solvers, segments, substeps, done = [], set(), [], [], 0
+    error = ""
+    try:
+        for _ in range(n_steps):
+            sim.step()
+            rep = sim.last_report
+            iters.append(rep["iterations"])
+            solvers.add(rep["solver"])
+            segments.append(rep["segments"])
+            substeps.append(rep["substeps"])
+            done += 1
+    except Exception as e:  # noqa: BLE001 - a failed run is a row that does not pass
+        error = str(e).split(":")[0]
+    tip = sim.tip_position
+    return {"N": N, "dt": dt, "scheme": scheme, "gravity_number": gravity_number,
+            "medium": "water" if in_water else "air", "start": start,
+            "converged": done == n_steps, "steps": n_steps, "steps_done": done,
+            "max_iterations": int(max(iters, default=0)),
+            "mean_iterations": float(np.mean(iters)) if iters else 0.0,
+            "solver": "+".join(sorted(solvers)), "max_segments": int(max(segments, default=0)),
+            "max_substeps": int(max(substeps, default=0)),
+            "tip_x_m": float(tip[0]), "tip_z_m": float(tip[2]),
+            "tip_distance_over_L": float(np.linalg.norm(tip) / SOFT_ARM_LENGTH), "error": error}
+
+
+def soft_arm_grid(Ns=(20, 200), dts=(5e-4, 5e-3, 5e-2), schemes=tuple(SOFT_ARM_SCHEMES),
+                  gravity_numbers=(0.1, 10.0, 1000.0), media=(False, True),
+                  starts=("straight", "bent"), duration: float = 0.3, progress=None) -> list[dict]:
+    """Every combination of the axes; each run lasts max(duration, 20 dt) [s]."""
+    import itertools
+    combos = list(itertools.product(Ns, dts, schemes, gravity_numbers, media, starts))
+    out = []
+    for i, (N, dt, scheme, g, water, start) in enumerate(combos):
+        out.append(soft_arm_run(N, dt, scheme, g, water, start, max(duration, 20 * dt)))
+        if progress:
+            progress(i + 1, len(combos))
+    return out
+
+
+def soft_arm_grid_records(quick: bool = False) -> list[dict]:
+    """validate rows of the grid: the full grid, or (quick) one N and the largest gravity number."""
+    kw = {"Ns": (40,), "gravity_numbers": (1000.0,), "starts": ("straight",), "duration": 0.15} if quick else {}
+    rows = []
+    for r in soft_arm_grid(**kw):
+        name = (f"soft_arm_N{r['N']}_dt{r['dt'] * 1e3:g}ms_{r['scheme']}_gravity{r['gravity_number']:g}"
+                f"_{r['medium']}_{r['start']}")
+        rec = {"case": name, "expected": float(r["steps"]), "computed": float(r["steps_done"]),
+               "rel_error": 1.0 - r["steps_done"] / r["steps"], "tolerance": 0.0,
+               "pass": bool(r["converged"])}
+        rec.update({k: v for k, v in r.items() if k not in ("steps_done",)})
+        rows.append(rec)
+    return rows

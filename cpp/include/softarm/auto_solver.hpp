@@ -8,8 +8,11 @@
 //     one RK4 interval per segment (M = N).
 // A failed solve is retried with more segments (4 M, then N); after a failure the larger count
 // is kept for the next kKeep solves at that c0. All of these integrate the same RK4 stage-slot
-// scheme, so switching between them does not change the discrete model. Static solves: single
-// shooting, then multiple shooting (multiple_shooting.hpp), then collocation over all nodes.
+// scheme, so switching between them does not change the discrete model.
+// Where lambda ds > kTrapezoidalPerInterval (or when every RK4 attempt failed), collocation
+// with the trapezoidal rule in arc length; it keeps only the nodes' stage slots up to date, so
+// the run stays with it until the rod is at rest again. Static solves: single shooting, then
+// multiple shooting (multiple_shooting.hpp), then RK4 collocation over all nodes.
 #pragma once
 #include "softarm/collocation.hpp"
 #include "softarm/multiple_shooting.hpp"
@@ -30,6 +33,7 @@ class AutoSolver : public BoundarySolver {
   static constexpr int kKeep = 200;
   double keep_c0_ = -1.0;
   int keep_left_ = 0, keep_segments_ = 1;  // segments at least this many for keep_left_ solves
+  bool trapezoidal_run_ = false;  // the trapezoidal scheme solved a step since the last rest
 };
 
 }  // namespace softarm

@@ -19,7 +19,16 @@
 
 namespace softarm {
 
+// How an interval is discretized in arc length. RK4: classic RK4 with its stage slots, as single
+// shooting (fourth order). Trapezoidal: y_j+1 - y_j = ds/2 (f(y_j) + f(y_j+1)) with
+// R_j+1 = R_j cay(ds/2 (u_j + u_j+1)) and f at the nodes only (their own slots): second order,
+// but A-stable and symmetric in arc length, so it stays sound where lambda ds is beyond RK4's
+// stability interval (about 2.8), where RK4 collocation diverges; with the trapezoidal rule in
+// time it is the box scheme, whose linearized energy is conserved (docs/cosserat.md).
+enum class ArcLengthScheme { RK4, Trapezoidal };
+
 struct CollocationOptions {
+  ArcLengthScheme scheme = ArcLengthScheme::RK4;
   int segments = 0;         // M; 0: N (one interval per segment) unless set_segments is called
   double tol = 1e-7;        // max-norm of the scaled residual
   int max_iterations = 60;
@@ -46,6 +55,9 @@ class CollocationSolver : public BoundarySolver {
   // reallocates the solver's buffers once. segments(): the M of the last solve.
   void set_segments(int M);
   int segments() const;
+  // The arc-length scheme from the next solve on; Trapezoidal implies one interval per segment.
+  void set_scheme(ArcLengthScheme scheme);
+  ArcLengthScheme scheme() const;
 
  private:
   struct Impl;

@@ -23,6 +23,7 @@ struct SolveReport {
   double sensitivity = 0;   // AutoSolver's estimate of lambda L, the exponent of exp(lambda L)
   int substeps = 1;         // the step was taken in this many substeps (Simulator)
   int jacobian_updates = 0; // collocation: Jacobians taken and factorized in this solve
+  bool trapezoidal = false; // collocation with the trapezoidal rule in arc length (else RK4)
 };
 
 class BoundarySolver {

@@ -29,6 +29,11 @@ constexpr double kSingleShootingExponent = 12.0;
 // segment.
 constexpr double kSegmentExponent = 4.0;
 
+// Where one interval's lambda ds exceeds this, RK4 in arc length (stable for lambda ds up to
+// about 2.8 on the real axis) gives way to the trapezoidal rule over all nodes
+// (collocation.hpp, ArcLengthScheme::Trapezoidal).
+constexpr double kTrapezoidalPerInterval = 1.0;
+
 // 1 (single shooting) up to kSingleShootingExponent, else ceil(exponent / kSegmentExponent)
 // segments, at least 2 and at most N.
 int choose_segments(double exponent, int N);

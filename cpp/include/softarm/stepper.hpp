@@ -25,8 +25,15 @@ class Simulator {
   void add_term(NodeTerm* term) { ode_.terms.push_back(term); }
   void clear_terms() { ode_.terms.clear(); }
 
-  // Advance one step of dt. Throws ConvergenceError (state unchanged) if the solve fails.
+  // Advance one step of dt. A step whose solve fails is retried in 2, 4, .. up to
+  // max_substeps() substeps of dt / k (the first by implicit Euler, or the trapezoidal rule
+  // when alpha = -0.5, the rest by the BDF-alpha formula at dt / k); the report's `substeps`
+  // says how many were needed. Throws ConvergenceError (state unchanged) if all fail.
   const SolveReport& step();
+  // 1 turns substepping off; the default is kDefaultMaxSubsteps.
+  void set_max_substeps(int k);
+  int max_substeps() const { return max_substeps_; }
+  static constexpr int kDefaultMaxSubsteps = 8;
   // Static equilibrium under the current loads, reached by `continuation_steps` load
   // increments; the rod is then at rest (the next step starts the time history afresh).
   const SolveReport& solve_static(int continuation_steps = 1);
@@ -47,7 +54,11 @@ class Simulator {
   void fill_caches();
   void update_history(bool dynamic);  // (3.3) history terms; zero for a static solve
   void commit(bool at_rest);
-  void throw_failure(const char* what) const;
+  [[noreturn]] void throw_failure(const char* what) const;
+  // One step of size h (startup: a one-step formula); false (t restored) if the solve fails.
+  bool attempt(double h, bool startup);
+  void save_state();
+  void restore_state();
 
   RodModel model_;
   Workspace ws_;
@@ -55,6 +66,16 @@ class Simulator {
   std::unique_ptr<BoundarySolver> solver_;
   double dt_, alpha_;
   SolveReport report_;
+  int max_substeps_ = kDefaultMaxSubsteps;
+  // The committed state before a substepped step (preallocated: copies do not allocate).
+  struct Saved {
+    std::vector<SlotValues> slot_cur, slot_prev, slot_rate;
+    NodeStates cur;
+    double t = 0;
+    long steps = 0;
+    WarmStart warm_start;
+    double c0_last = 0;
+  } saved_;
 };
 
 }  // namespace softarm
