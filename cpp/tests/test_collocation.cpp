@@ -38,3 +38,144 @@ TEST(AbdLu, SolvesLikeADenseLu) {
   const Eigen::VectorXd ref = D.partialPivLu().solve(rhs);
   EXPECT_LT((x - ref).lpNorm<Eigen::Infinity>(), 1e-9 * ref.lpNorm<Eigen::Infinity>());
 }
+
+namespace {
+
+// The soft arm of issue 10: L 0.2 m, r 1 cm, rho 1100 kg/m^3, E 3.45 kPa (gravity number
+// rho g A L^3 / (E I) = 1000), clamped horizontally (local z along global x).
+RodSpec soft_arm(int N, double tau = 0.0) {
+  RodSpec s;
+  s.length = 0.2;
+  s.n_intervals = N;
+  s.dim_a.assign(N + 1, 0.01);
+  s.E = 1100 * 9.81 * 4 * 0.008 / (1000 * 1e-4);
+  s.G = s.E / 3;
+  s.rho = 1100;
+  s.tau = tau;
+  s.R0 << 0, 0, 1, 0, 1, 0, -1, 0, 0;
+  return s;
+}
+
+std::unique_ptr<AutoSolver> make_auto() {
+  return std::make_unique<AutoSolver>(ShootingOptions{}, MultipleShootingOptions{}, CollocationOptions{});
+}
+
+}  // namespace
+
+TEST(SolverChoice, SegmentsFollowTheSensitivityEstimate) {
+  EXPECT_EQ(choose_segments(0.0, 40), 1);
+  EXPECT_EQ(choose_segments(kSingleShootingExponent, 40), 1);
+  EXPECT_EQ(choose_segments(kSingleShootingExponent + 0.1, 40), 4);  // ceil(12.1 / 4)
+  EXPECT_EQ(choose_segments(30.0, 40), 8);
+  EXPECT_EQ(choose_segments(1e6, 40), 40);  // down to one interval per segment
+  // The estimate against its closed form on a uniform rod: bending sqrt(c0) (rho A / E I)^(1/4) L
+  // for the steel cantilever at c0 = 1000 (trapezoidal rule, dt = 2 ms) is exactly 10.
+  RodModel steel(steel_rod(40));
+  Simulator sim(steel, 2e-3, -0.5);
+  sim.step();
+  const SensitivityEstimate e = estimate_sensitivity(steel, sim.workspace());
+  EXPECT_NEAR(e.bending, 10.0, 1e-9);
+  const double kse = 4.0 / 3.0 * (200e9 / 2.6) * M_PI * 1e-6;
+  EXPECT_NEAR(e.shear, 1000.0 * std::sqrt(8000 * M_PI * 1e-6 / kse) * 0.5, 1e-9);
+  EXPECT_NEAR(e.per_interval, 10.0 / 40, 1e-9);
+}
+
+TEST(SolverChoice, AutoReportsWhatItPicked) {
+  // Steel at dt = 2 ms (BDF2, exponent 8.7): single shooting. The soft arm at dt = 5 ms,
+  // N = 100 (exponent 28, lambda ds 0.5): RK4 segments; at dt = 0.5 ms with N = 20
+  // (lambda ds ~ 17 in shear) the trapezoidal rule over all nodes.
+  RodModel steel(steel_rod(40));
+  Simulator s(steel, 2e-3, 0.0, make_auto());
+  s.workspace().env.gravity = Vec3(-9.81, 0, 0);
+  for (int i = 0; i < 3; ++i) s.step();
+  EXPECT_EQ(s.last_report().method, SolveMethod::Shooting);
+  EXPECT_EQ(s.last_report().segments, 1);
+  EXPECT_NEAR(s.last_report().sensitivity, 8.66, 0.01);
+
+  RodModel arm(soft_arm(100));
+  Simulator a(arm, 5e-3, 0.0, make_auto());
+  a.workspace().env.gravity = Vec3(0, 0, -9.81);
+  for (int i = 0; i < 10; ++i) a.step();
+  const SolveReport& r = a.last_report();
+  EXPECT_EQ(r.method, SolveMethod::Collocation);
+  EXPECT_EQ(r.segments, choose_segments(r.sensitivity, 100));
+  EXPECT_GT(r.segments, 1);
+  EXPECT_FALSE(r.trapezoidal);
+
+  RodModel coarse(soft_arm(20));
+  Simulator c(coarse, 5e-4, 0.0, make_auto());
+  c.workspace().env.gravity = Vec3(0, 0, -9.81);
+  for (int i = 0; i < 10; ++i) c.step();
+  EXPECT_TRUE(c.last_report().trapezoidal);
+  EXPECT_EQ(c.last_report().segments, 20);
+}
+
+TEST(Collocation, OneIntervalPerSegmentIsSingleShootingsSolution) {
+  // RK4 collocation over all nodes (M = N) solves the same discrete equations as single
+  // shooting: same trajectory to the solver tolerance, and no allocation in a step.
+  RodModel model(steel_rod(40));
+  Simulator single(model, 2e-3, 0.0);
+  CollocationOptions all;
+  all.segments = 40;
+  Simulator colloc(model, 2e-3, 0.0, std::make_unique<CollocationSolver>(all));
+  for (Simulator* s : {&single, &colloc}) {
+    s->workspace().env.gravity = Vec3(-9.81, 0, 0);
+    s->workspace().tip.mass = 0.02;
+  }
+  long allocations = 0;
+  for (int i = 0; i < 30; ++i) {
+    single.step();
+    const long before = allocations_so_far();
+    colloc.step();
+    if (i >= 2) allocations += allocations_so_far() - before;  // after the first sizing
+  }
+  EXPECT_EQ(allocations, 0);
+  EXPECT_EQ(colloc.last_report().segments, 40);
+  // Tolerance 1e-7 on positions / L: 5e-8 m.
+  EXPECT_LT((single.workspace().cur.p.back() - colloc.workspace().cur.p.back()).norm(), 5e-8);
+  EXPECT_LT((single.workspace().cur.n.front() - colloc.workspace().cur.n.front()).norm(),
+            1e-6 * single.force_scale());
+}
+
+TEST(Collocation, TrapezoidalInArcLengthConvergesToRK4AtSecondOrder) {
+  // Static tip moment (a quarter circle): the trapezoidal scheme's tip error against the arc
+  // falls 4x per halving of ds.
+  auto tip_error = [](int N) {
+    RodModel model(steel_rod(N));
+    CollocationOptions o;
+    o.scheme = ArcLengthScheme::Trapezoidal;
+    Simulator sim(model, 1e-3, 0.0, std::make_unique<CollocationSolver>(o));
+    const double EI = 200e9 * M_PI * 1e-12 / 4, L = 0.5, M = 0.5 * M_PI * EI / L, k = M / EI;
+    sim.workspace().tip.moment = Vec3(0, M, 0);
+    sim.solve_static(4);
+    const Vec3 tip = sim.workspace().cur.p.back();
+    return std::hypot(tip.x() - (1 - std::cos(k * L)) / k, tip.z() - std::sin(k * L) / k);
+  };
+  const double e10 = tip_error(10), e20 = tip_error(20);
+  EXPECT_NEAR(std::log2(e10 / e20), 2.0, 0.1);
+  EXPECT_LT(e20, 1e-3 * 0.5);
+}
+
+TEST(Collocation, TrapezoidalInBothKeepsTheEnergyOfAReleasedCantilever) {
+  // The box scheme: the released steel cantilever at N = 40, dt = 1 ms, where the RK4 stage-slot
+  // scheme's spurious modes grow under the trapezoidal rule (docs/cosserat.md).
+  RodModel model(steel_rod(40));
+  CollocationOptions o;
+  o.scheme = ArcLengthScheme::Trapezoidal;
+  Simulator sim(model, 1e-3, -0.5, std::make_unique<CollocationSolver>(o));
+  const double EI = 200e9 * M_PI * 1e-12 / 4;
+  sim.workspace().tip.force = Vec3(0.1 * EI / 0.25, 0, 0);
+  sim.solve_static();
+  sim.workspace().tip.force.setZero();
+  double e_min = INFINITY, e_max = 0;
+  sim.step();
+  const long before = allocations_so_far();
+  for (int i = 0; i < 1500; ++i) {
+    sim.step();
+    const double e = sim.kinetic_energy() + sim.elastic_energy();
+    e_min = std::min(e_min, e);
+    e_max = std::max(e_max, e);
+  }
+  EXPECT_EQ(allocations_so_far() - before, 0);
+  EXPECT_LT((e_max - e_min) / e_max, 2e-3);
+}
