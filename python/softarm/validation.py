@@ -395,3 +395,60 @@ def soft_arm_grid_records(quick: bool = False) -> list[dict]:
         rec.update({k: v for k, v in r.items() if k not in ("steps_done",)})
         rows.append(rec)
     return rows
+
+
+def undamped_energy_drift(case: str, duration: float, progress=None) -> dict:
+    """Energy of an undamped release under the trapezoidal rule (alpha = -0.5) over `duration` s.
+
+    case "steel": the steel cantilever (N 40, dt 2 ms) bent by a tip load P = 0.1 E I / L^2;
+    "soft_arm": the soft arm (N 40, gravity number 300 but no gravity, dt 5 ms) bent into a
+    quarter circle by a tip moment. The load is released by a cosine ramp (10 ms for steel,
+    0.2 s for the soft arm, whose first period is 4.7 s), as in energy_history, so that the
+    release does not excite the modes the grid cannot resolve; E = kinetic + elastic is then
+    compared with its value at the end of the ramp. Collocation with the trapezoidal rule in
+    arc length (solver="collocation_trapezoidal": the box scheme, no growing spurious modes).
+    Returns max |E(t) - E(t_ramp)| / E(t_ramp).
+    """
+    from softarm import presets
+    if case == "steel":
+        rod, dt, ramp = presets.steel_cantilever(N=40), 2e-3, 0.01
+        EI = rod.E * np.pi * 1e-12 / 4
+        name, load = "tip_force", np.array([0.1 * EI / rod.length**2, 0.0, 0.0])
+    elif case == "soft_arm":
+        rod, dt, ramp = soft_arm(40, 300.0), 5e-3, 0.2
+        EI = rod.E * np.pi * SOFT_ARM_RADIUS**4 / 4
+        name, load = "tip_moment", np.array([0.0, -0.5 * np.pi * EI / SOFT_ARM_LENGTH, 0.0])
+    else:
+        raise ValueError(f"case must be 'steel' or 'soft_arm', got {case!r}")
+    sim = Simulator(rod, dt=dt, alpha=-0.5, solver="collocation_trapezoidal")
+    setattr(sim, name, load)
+    sim.solve_static(4)
+    n = int(round(duration / dt))
+    n_ramp = int(round(ramp / dt))
+    drift, iters, e_ref = 0.0, 0, None
+    for i in range(n):
+        lam = 0.5 * (1 + np.cos(np.pi * min((i + 1) / n_ramp, 1.0)))
+        setattr(sim, name, lam * load)
+        sim.step()
+        iters += sim.last_report["iterations"]
+        e = sim.kinetic_energy + sim.elastic_energy
+        if i + 1 == n_ramp:
+            e_ref = e
+        elif e_ref is not None:
+            drift = max(drift, abs(e - e_ref) / e_ref)
+        if progress and (i + 1) % 1000 == 0:
+            progress(i + 1, n)
+    return {"case": case, "duration_s": duration, "dt": dt, "N": rod.N,
+            "energy_drift": drift, "mean_iterations": iters / max(n, 1)}
+
+
+def soft_arm_energy_records(duration: float = 60.0) -> list[dict]:
+    """validate rows: the 60 s undamped energy runs of issue 10 item 5 (bound: 1 %)."""
+    rows = []
+    for case in ("steel", "soft_arm"):
+        r = undamped_energy_drift(case, duration)
+        rec = Row(f"soft_arm_energy_{case}_trapezoidal_{duration:g}s: max |dE|/E0 (bound)",
+                  0.01, r["energy_drift"], 0.0, below=True).record()
+        rec.update({k: v for k, v in r.items() if k != "case"})
+        rows.append(rec)
+    return rows
