@@ -8,7 +8,13 @@ the median is reported with p90 and mean (the first few hundred steps, while the
 still rings in many modes, need more Newton iterations), the mean Newton iterations, scalar
 integrations and lane passes (4 guesses integrated side by side) per step.
 
-    python bench/bench_rod.py [--steps 2000]
+Soft arm (issue 10, case "soft_arm"): the arm of softarm.validation.soft_arm (L 0.2 m, r 1 cm,
+rho 1100, E 11.5 kPa: gravity number 300), clamped horizontally and released under gravity,
+undamped and with a damping time of 0.01 s, N = 100 at dt = 5 ms (and N = 40, 200), with
+solver="auto" (what it picked is in the record). Steps are timed after the first 0.25 s
+of the fall (50 steps), over the next `--soft-steps` steps.
+
+    python bench/bench_rod.py [--steps 2000] [--soft-steps 300] [--only steel|soft]
 """
 
 from __future__ import annotations
@@ -54,34 +60,61 @@ def time_steps(sim: Simulator, steps: int, warmup: int = 50) -> dict:
             "integrations_per_step": evals / steps, "lane_passes_per_step": passes / steps}
 
 
+def soft_arm_records(steps: int) -> list[dict]:
+    from softarm.validation import soft_arm
+    records = []
+    for N, dt in ((100, 5e-3), (40, 5e-3), (200, 5e-3)):
+        for tau in (0.0, 0.01):
+            sim = Simulator(soft_arm(N, 300.0, tau=tau), dt=dt, gravity=(0.0, 0.0, -9.81))
+            rec = {"case": "soft_arm", "N": N, "dt": dt, "damping_time_s": tau, "gravity_number": 300.0}
+            rec.update(time_steps(sim, steps))
+            rep = sim.last_report
+            rec.update({"solver": rep["solver"], "segments": rep["segments"],
+                        "arc_length_scheme": rep.get("arc_length_scheme", "rk4"),
+                        "sensitivity_exponent": rep["sensitivity_exponent"]})
+            records.append(rec)
+    return records
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--soft-steps", type=int, default=300)
+    ap.add_argument("--only", choices=("steel", "soft"), default=None)
     args = ap.parse_args()
+    records = []
+    if args.only != "soft":
+        records += steel_records(args.steps)
+    if args.only != "steel":
+        records += soft_arm_records(args.soft_steps)
+    m = machine()
+    for r in records:
+        r.update(m)
+    print(json.dumps(records, indent=1))
+
+
+def steel_records(steps: int) -> list[dict]:
     records = []
     for N in (40, 100, 200):
         sim = Simulator(presets.steel_cantilever(N=N), dt=2e-3, gravity=(-9.81, 0.0, 0.0),
                         tip_mass=0.02)
         rec = {"case": "steel_cantilever_tip_mass", "N": N, "dt": 2e-3}
-        rec.update(time_steps(sim, args.steps))
+        rec.update(time_steps(sim, steps))
         records.append(rec)
         sim = Simulator(presets.steel_cantilever(N=N), dt=2e-3, gravity=(-9.81, 0.0, 0.0))
         sim.tip_force = (-0.02 * 9.81, 0.0, 0.0)
         sim.solve_static()
         sim.tip_force = (0.0, 0.0, 0.0)
         rec = {"case": "steel_cantilever_weight_released", "N": N, "dt": 2e-3}
-        rec.update(time_steps(sim, args.steps, warmup=0))
+        rec.update(time_steps(sim, steps, warmup=0))
         records.append(rec)
     rod = presets.hydrogel_arm(N=80).with_(base_rotation=presets.horizontal_base())
     sim = Simulator(rod, dt=0.1, gravity=(0.0, 0.0, -9.81), fluid_density=presets.WATER_DENSITY,
                     drag=presets.hydrogel_drag_coefficient())
     rec = {"case": "hydrogel_arm_table_3_1", "N": 80, "dt": 0.1}
-    rec.update(time_steps(sim, min(args.steps, 1000)))
+    rec.update(time_steps(sim, min(steps, 1000)))
     records.append(rec)
-    m = machine()
-    for r in records:
-        r.update(m)
-    print(json.dumps(records, indent=1))
+    return records
 
 
 if __name__ == "__main__":

@@ -36,20 +36,28 @@ SolveReport AutoSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bo
     collocation_.set_segments(N);
     return add(collocation_.solve(ode, x, true), r);
   }
-  collocation_.observe(ode);  // keep the predictions' histories (cheap copies)
-  const SensitivityEstimate est = estimate_sensitivity(ode.model(), ws);
+  if (ws.c0 != est_c0_ || ws.sections_version != est_sections_) {
+    est_ = estimate_sensitivity(ode.model(), ws);
+    est_c0_ = ws.c0;
+    est_sections_ = ws.sections_version;
+  }
+  const SensitivityEstimate& est = est_;
   if (ws.c0 != keep_c0_) keep_left_ = 0;
   int M = choose_segments(est.exponent, N);
   if (keep_left_ > 0) {
     keep_left_--;
     M = std::max(M, keep_segments_);
   }
+  // The collocation's prediction history (copies of the segment starts) is kept while it is in
+  // use; single shooting's steps do not pay for it.
+  if (collocation_last_) collocation_.observe(ode);
   auto trapezoidal = [&](const SolveReport& before) {
     collocation_.set_scheme(ArcLengthScheme::Trapezoidal);
     collocation_.observe(ode);
     x = x0;
     SolveReport t = add(collocation_.solve(ode, x, fresh), before);
     if (t.converged) trapezoidal_run_ = true;
+    collocation_last_ = true;
     t.sensitivity = est.exponent;
     return t;
   };
@@ -82,6 +90,7 @@ SolveReport AutoSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bo
     if (r.converged) break;
   }
   if (!r.converged) return trapezoidal(r);
+  collocation_last_ = r.method == SolveMethod::Collocation;
   r.sensitivity = est.exponent;
   return r;
 }

@@ -285,7 +285,10 @@ def all_cases(quick: bool = False) -> list[dict]:
             + energy_cases() + convergence_cases())
     if not quick:
         rows += cantilever_frequency_cases()
-    return [r.record() for r in rows]
+    # Soft arms (issue 10; block at the end of this file): the convergence grid and the
+    # undamped energy runs, 60 s (5 s with quick).
+    return ([r.record() for r in rows] + soft_arm_grid_records(quick)
+            + soft_arm_energy_records(5.0 if quick else 60.0))
 
 
 # ----- soft arms at control-rate steps (issue 10, items 1 and 5; solver owner) ---------------

@@ -16,6 +16,7 @@
 #pragma once
 #include "softarm/collocation.hpp"
 #include "softarm/multiple_shooting.hpp"
+#include "softarm/solver_choice.hpp"
 
 namespace softarm {
 
@@ -34,6 +35,11 @@ class AutoSolver : public BoundarySolver {
   double keep_c0_ = -1.0;
   int keep_left_ = 0, keep_segments_ = 1;  // segments at least this many for keep_left_ solves
   bool trapezoidal_run_ = false;  // the trapezoidal scheme solved a step since the last rest
+  bool collocation_last_ = false;  // the last dynamic solve used collocation
+  // The estimate depends on c0 and the sections only: kept while neither changes.
+  double est_c0_ = -1.0;
+  long est_sections_ = -1;
+  SensitivityEstimate est_;
 };
 
 }  // namespace softarm
