@@ -1,0 +1,132 @@
+"""softarm against PyElastica (explicit position Verlet) on the same soft arm, as JSON records.
+
+The arm of softarm.validation.soft_arm: L 0.2 m, r 1 cm, rho 1100 kg/m^3, E 11.5 kPa (gravity
+number 300), G = E / 3 in both codes (Poisson 0.5; PyElastica's default), shear coefficient 4/3
+in both, clamped horizontally (along +x) and released from straight under gravity (-z),
+undamped, for `--duration` seconds. Both codes are timed on the same N (elements / intervals).
+
+- softarm: solver="auto" at dt = `--dt` (control rate, default 5 ms), BDF2.
+- PyElastica: at its largest stable dt, found by halving from 1 ms until a run of the whole
+  duration stays finite and the rod stays shorter than 3 L.
+- Reference: softarm at N = `--ref-N` and dt = `--ref-dt` (converged: see the record's
+  reference_self_check_m, the difference to a run at twice the dt).
+- Tip error: max over the sampling times (every 10 ms) of |tip - tip_ref| / L.
+- Speed: simulated seconds per wall second, median of `--repeats` interleaved runs.
+
+    python bench/bench_peers.py [--N 100] [--duration 0.5] [--repeats 3]
+
+Needs the optional extra: pip install ".[peers]" (pyelastica).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import numpy as np
+from softarm.simulator import Simulator
+from softarm.validation import SOFT_ARM_DENSITY, SOFT_ARM_LENGTH, SOFT_ARM_RADIUS, soft_arm
+
+GRAVITY_NUMBER = 300.0
+SAMPLE_DT = 0.01  # [s] tip sampling for the error
+
+
+def softarm_tip_history(N: int, dt: float, duration: float) -> tuple[np.ndarray, float]:
+    """Tip positions at the sampling times (T, 3) and the wall time of the stepping [s]."""
+    sim = Simulator(soft_arm(N, GRAVITY_NUMBER), dt=dt, gravity=(0.0, 0.0, -9.81))
+    every = max(1, int(round(SAMPLE_DT / dt)))
+    n = int(round(duration / dt))
+    out = [sim.tip_position.copy()]
+    t0 = time.perf_counter()
+    for i in range(1, n + 1):
+        sim.step()
+        if i % every == 0:
+            out.append(sim.tip_position.copy())
+    return np.array(out), time.perf_counter() - t0
+
+
+def pyelastica_tip_history(N: int, dt: float, duration: float) -> tuple[np.ndarray | None, float]:
+    """The same with PyElastica; None if the run blew up (not finite, or longer than 3 L)."""
+    import elastica as ea
+
+    class Arm(ea.BaseSystemCollection, ea.Constraints, ea.Forcing):
+        pass
+
+    E = soft_arm(N, GRAVITY_NUMBER).E
+    arm = Arm()
+    rod = ea.CosseratRod.straight_rod(N, np.zeros(3), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]),
+                                      SOFT_ARM_LENGTH, SOFT_ARM_RADIUS, SOFT_ARM_DENSITY,
+                                      youngs_modulus=E, shear_modulus=E / 3)
+    arm.append(rod)
+    arm.constrain(rod).using(ea.OneEndFixedBC, constrained_position_idx=(0,), constrained_director_idx=(0,))
+    arm.add_forcing_to(rod).using(ea.GravityForces, acc_gravity=np.array([0.0, 0.0, -9.81]))
+    arm.finalize()
+    stepper = ea.PositionVerlet()
+    every = max(1, int(round(SAMPLE_DT / dt)))
+    n = int(round(duration / dt))
+    out = [rod.position_collection[:, -1].copy()]
+    t, t0 = 0.0, time.perf_counter()
+    for i in range(1, n + 1):
+        t = stepper.step(arm, t, dt)
+        if i % every == 0:
+            tip = rod.position_collection[:, -1].copy()
+            if not np.all(np.isfinite(tip)) or np.linalg.norm(tip) > 3 * SOFT_ARM_LENGTH:
+                return None, time.perf_counter() - t0
+            out.append(tip)
+    return np.array(out), time.perf_counter() - t0
+
+
+def tip_error(a: np.ndarray, ref: np.ndarray) -> float:
+    k = min(len(a), len(ref))
+    return float(np.max(np.linalg.norm(a[:k] - ref[:k], axis=1)) / SOFT_ARM_LENGTH)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--N", type=int, default=100)
+    ap.add_argument("--dt", type=float, default=5e-3, help="softarm's step [s]")
+    ap.add_argument("--duration", type=float, default=0.5)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--ref-N", type=int, default=200)
+    ap.add_argument("--ref-dt", type=float, default=5e-4)
+    args = ap.parse_args()
+
+    ref, _ = softarm_tip_history(args.ref_N, args.ref_dt, args.duration)
+    ref2, _ = softarm_tip_history(args.ref_N, 2 * args.ref_dt, args.duration)
+    self_check = tip_error(ref2, ref) * SOFT_ARM_LENGTH
+
+    # PyElastica's largest stable dt (halving from 1 ms; dt must divide the sampling step).
+    pe_dt = None
+    pyelastica_tip_history(args.N, 1e-4, 0.01)  # numba compilation outside the timings
+    for k in range(8):
+        dt = SAMPLE_DT / (10 * 2**k)
+        tips, _ = pyelastica_tip_history(args.N, dt, args.duration)
+        if tips is not None:
+            pe_dt = dt
+            break
+    if pe_dt is None:
+        raise SystemExit("PyElastica did not run stably at any dt tried")
+
+    ours, theirs = [], []
+    for _ in range(args.repeats):  # interleaved
+        tips, wall = softarm_tip_history(args.N, args.dt, args.duration)
+        ours.append((args.duration / wall, tip_error(tips, ref)))
+        tips, wall = pyelastica_tip_history(args.N, pe_dt, args.duration)
+        theirs.append((args.duration / wall, tip_error(tips, ref) if tips is not None else float("inf")))
+    s_rate, s_err = np.median([o[0] for o in ours]), ours[0][1]
+    p_rate, p_err = np.median([o[0] for o in theirs]), theirs[0][1]
+    rec = {"case": "soft_arm_released_under_gravity", "N": args.N, "duration_s": args.duration,
+           "gravity_number": GRAVITY_NUMBER, "softarm_dt": args.dt, "pyelastica_dt": pe_dt,
+           "softarm_sim_s_per_wall_s": float(s_rate), "pyelastica_sim_s_per_wall_s": float(p_rate),
+           "ratio_vs_pyelastica": float(s_rate / p_rate),
+           "softarm_tip_error": s_err, "pyelastica_tip_error": p_err,
+           "reference_N": args.ref_N, "reference_dt": args.ref_dt,
+           "reference_self_check_m": self_check, "repeats": args.repeats,
+           "load_avg_1min": os.getloadavg()[0], "cores": os.cpu_count()}
+    print(json.dumps([rec], indent=1))
+
+
+if __name__ == "__main__":
+    main()
