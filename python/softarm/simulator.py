@@ -53,8 +53,10 @@ class Simulator:
     alpha : float
         BDF-alpha parameter in [-0.5, 0]: 0 is the dissertation's BDF2 (3.3), -0.5 the
         (energy-conserving) trapezoidal rule. The trapezoidal rule is only marginally stable
-        with the RK4 stage histories: a spurious mode grows after seconds to tens of seconds
-        (docs/cosserat.md); use -0.45 for long undamped runs.
+        with the RK4 stage histories (single shooting, RK4 segments): a spurious mode grows
+        after seconds to tens of seconds (docs/cosserat.md). For long undamped runs use
+        ``solver="collocation_trapezoidal"`` (the trapezoidal rule in arc length too: energy
+        within 1 % over 60 s, measured), or alpha = -0.45 (mild numerical damping).
     gravity : array (3,)
         Gravitational acceleration g [m/s^2], global frame.
     fluid_density : float
