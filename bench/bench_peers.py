@@ -13,7 +13,7 @@ undamped, for `--duration` seconds. Both codes are timed on the same N (elements
 - Tip error: max over the sampling times (every 10 ms) of |tip - tip_ref| / L.
 - Speed: simulated seconds per wall second, median of `--repeats` interleaved runs.
 
-    python bench/bench_peers.py [--N 100] [--duration 0.5] [--repeats 3]
+    python bench/bench_peers.py [--N 100] [--duration 0.3] [--repeats 3]
 
 Needs the optional extra: pip install ".[peers]" (pyelastica).
 """
@@ -87,7 +87,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--N", type=int, default=100)
     ap.add_argument("--dt", type=float, default=5e-3, help="softarm's step [s]")
-    ap.add_argument("--duration", type=float, default=0.5)
+    ap.add_argument("--duration", type=float, default=0.3)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--ref-N", type=int, default=200)
     ap.add_argument("--ref-dt", type=float, default=5e-4)
