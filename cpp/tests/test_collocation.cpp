@@ -137,23 +137,23 @@ TEST(Collocation, OneIntervalPerSegmentIsSingleShootingsSolution) {
             1e-6 * single.force_scale());
 }
 
-TEST(Collocation, TrapezoidalInArcLengthConvergesToRK4AtSecondOrder) {
-  // Static tip moment (a quarter circle): the trapezoidal scheme's tip error against the arc
-  // falls 4x per halving of ds.
+TEST(Collocation, TrapezoidalInArcLengthIsSecondOrder) {
+  // Static elastica under a perpendicular tip load, alpha = P L^2 / (E I) = 1: tip deflection
+  // 0.30172 L (Bisshopp and Drucker's table, shared/DESIGN.md 7). The curvature varies along the
+  // rod, so both ends of each interval matter; the error falls 4x per halving of ds.
   auto tip_error = [](int N) {
     RodModel model(steel_rod(N));
     CollocationOptions o;
     o.scheme = ArcLengthScheme::Trapezoidal;
     Simulator sim(model, 1e-3, 0.0, std::make_unique<CollocationSolver>(o));
-    const double EI = 200e9 * M_PI * 1e-12 / 4, L = 0.5, M = 0.5 * M_PI * EI / L, k = M / EI;
-    sim.workspace().tip.moment = Vec3(0, M, 0);
-    sim.solve_static(4);
-    const Vec3 tip = sim.workspace().cur.p.back();
-    return std::hypot(tip.x() - (1 - std::cos(k * L)) / k, tip.z() - std::sin(k * L) / k);
+    const double EI = 200e9 * M_PI * 1e-12 / 4, L = 0.5;
+    sim.workspace().tip.force = Vec3(EI / (L * L), 0, 0);
+    sim.solve_static(2);
+    return std::fabs(sim.workspace().cur.p.back().x() / L - 0.30172);
   };
   const double e10 = tip_error(10), e20 = tip_error(20);
-  EXPECT_NEAR(std::log2(e10 / e20), 2.0, 0.1);
-  EXPECT_LT(e20, 1e-3 * 0.5);
+  EXPECT_NEAR(std::log2(e10 / e20), 2.0, 0.25);
+  EXPECT_LT(e20, 1e-3);
 }
 
 TEST(Collocation, TrapezoidalInBothKeepsTheEnergyOfAReleasedCantilever) {
