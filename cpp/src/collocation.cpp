@@ -7,6 +7,7 @@
 #include <Eigen/QR>
 
 #include "abd_lu.hpp"
+#include "so3.hpp"
 
 namespace softarm {
 
@@ -16,33 +17,11 @@ constexpr int kZ = 18;  // unknowns per node j >= 1: p, rotation increment, n, m
 constexpr double kMaxTurn = 0.3;  // [rad] per Newton step and node
 constexpr double kMaxMove = 0.1;  // [L] per Newton step and node
 
-Mat3 expso3(const Vec3& th) {  // Rodrigues' formula
-  const double a = th.norm();
-  const Mat3 K = hat(th);
-  if (a < 1e-12) return Mat3::Identity() + K;
-  return Mat3::Identity() + (std::sin(a) / a) * K + ((1 - std::cos(a)) / (a * a)) * K * K;
-}
-
-Mat3 orthonormalize(Mat3 R) {  // Bjorck's iteration towards the nearest rotation
-  for (int i = 0; i < 3; ++i) R = R * (1.5 * Mat3::Identity() - 0.5 * R.transpose() * R);
-  return R;
-}
-
-// Inverse of the Cayley map cay(a) = (I - a^/2)^-1 (I + a^/2): a = 2 vee(E - E^T) / (1 + tr E).
-Vec3 cayley_log(const Mat3& E) {
-  const Vec3 s(E(2, 1) - E(1, 2), E(0, 2) - E(2, 0), E(1, 0) - E(0, 1));
-  return (2.0 / (1.0 + E.trace())) * s;
-}
-
 // u from R_s = R u^ (3.2): u = vee(R^T R_s).
 Vec3 curvature(const State& y, const State& dy) {
   const Eigen::Map<const Mat3> R(y.data() + 3), Rs(dy.data() + 3);
   const Mat3 U = R.transpose() * Rs;
   return 0.5 * Vec3(U(2, 1) - U(1, 2), U(0, 2) - U(2, 0), U(1, 0) - U(0, 1));
-}
-
-Vec3 vee_skew(const Mat3& A) {  // 0.5 vee(A - A^T): small-angle rotation error
-  return 0.5 * Vec3(A(2, 1) - A(1, 2), A(0, 2) - A(2, 0), A(1, 0) - A(0, 1));
 }
 
 void store_node_state(const NodeStates& s, int j, State& o) {
@@ -139,7 +118,7 @@ struct CollocationSolver::Impl {
     out = y;
     for (int k = 0; k < 3; ++k) out[k] += sc[k] * d[k];
     const Eigen::Map<const Mat3> R(y.data() + 3);
-    Eigen::Map<Mat3>(out.data() + 3) = R * expso3(Vec3(d[3], d[4], d[5]));
+    Eigen::Map<Mat3>(out.data() + 3) = R * so3::exp(Vec3(d[3], d[4], d[5]));
     for (int k = 0; k < 12; ++k) out[12 + k] += sc[6 + k] * d[6 + k];
   }
 
@@ -147,7 +126,7 @@ struct CollocationSolver::Impl {
   void continuity(const State& ye, const State& ys, double* r) const {
     for (int c = 0; c < 3; ++c) r[c] = (ye[c] - ys[c]) / sc[c];
     const Eigen::Map<const Mat3> Re(ye.data() + 3), Rs(ys.data() + 3);
-    const Vec3 e = vee_skew(Rs.transpose() * Re);
+    const Vec3 e = so3::vee_skew(Rs.transpose() * Re);
     for (int c = 0; c < 3; ++c) r[3 + c] = e[c];
     for (int c = 0; c < 12; ++c) r[6 + c] = (ye[12 + c] - ys[12 + c]) / sc[6 + c];
   }
@@ -158,7 +137,7 @@ struct CollocationSolver::Impl {
     const double hh = 0.5 * ode->model().ds();
     for (int k = 0; k < 3; ++k) r[k] = (yb[k] - ya[k] - hh * (fa[k] + fb[k])) / sc[k];
     const Eigen::Map<const Mat3> Ra(ya.data() + 3), Rb(yb.data() + 3);
-    const Vec3 e = cayley_log(Ra.transpose() * Rb) - hh * (curvature(ya, fa) + curvature(yb, fb));
+    const Vec3 e = so3::cayley_log(Ra.transpose() * Rb) - hh * (curvature(ya, fa) + curvature(yb, fb));
     for (int k = 0; k < 3; ++k) r[3 + k] = e[k];
     for (int k = 0; k < 12; ++k) r[6 + k] = (yb[12 + k] - ya[12 + k] - hh * (fa[12 + k] + fb[12 + k])) / sc[6 + k];
   }
@@ -392,7 +371,7 @@ struct CollocationSolver::Impl {
             State next = hist[back(0)][j];
             for (int i = 0; i < kOrder; ++i) next += a[i] * (hist[back(i)][j] - hist[back(i + 1)][j]);
             Eigen::Map<Mat3> R(next.data() + 3);
-            R = orthonormalize(R);
+            R = so3::orthonormalize(R);
             cand[1][j] = next;
           }
         }

@@ -9,6 +9,8 @@
 #include <cmath>
 #include <vector>
 
+#include "so3.hpp"
+
 namespace softarm {
 
 namespace {
@@ -24,22 +26,6 @@ void store_node_state(const NodeStates& s, int j, double* o) {
   Eigen::Map<Vec3>(o + 15) = s.m[j];
   Eigen::Map<Vec3>(o + 18) = s.q[j];
   Eigen::Map<Vec3>(o + 21) = s.w[j];
-}
-
-Mat3 expso3(const Vec3& th) {  // Rodrigues' formula
-  const double a = th.norm();
-  const Mat3 K = hat(th);
-  if (a < 1e-12) return Mat3::Identity() + K;
-  return Mat3::Identity() + (std::sin(a) / a) * K + ((1 - std::cos(a)) / (a * a)) * K * K;
-}
-
-Vec3 vee_skew(const Mat3& A) {  // 0.5 vee(A - A^T): small-angle rotation error
-  return 0.5 * Vec3(A(2, 1) - A(1, 2), A(0, 2) - A(2, 0), A(1, 0) - A(0, 1));
-}
-
-Mat3 orthonormalize(Mat3 R) {  // Bjorck's iteration towards the nearest rotation
-  for (int i = 0; i < 3; ++i) R = R * (1.5 * Mat3::Identity() - 0.5 * R.transpose() * R);
-  return R;
 }
 
 }  // namespace
@@ -92,7 +78,7 @@ struct MultipleShootingSolver::Impl {
     const double* z = u + 6 + kZ * (i - 1);
     const double* s = sc.data() + 6 + kZ * (i - 1);
     Eigen::Map<Vec3>(y.data()) = Vec3(s[0] * z[0], s[1] * z[1], s[2] * z[2]);
-    Eigen::Map<Mat3>(y.data() + 3) = Rbar[i] * expso3(Vec3(z[3], z[4], z[5]));
+    Eigen::Map<Mat3>(y.data() + 3) = Rbar[i] * so3::exp(Vec3(z[3], z[4], z[5]));
     for (int c = 0; c < 12; ++c) y[12 + c] = s[6 + c] * z[6 + c];
   }
 
@@ -103,7 +89,7 @@ struct MultipleShootingSolver::Impl {
     const double* s = sc.data() + 6 + kZ * i;
     for (int c = 0; c < 3; ++c) r[c] = (ye[c] - ys[c]) / s[c];
     const Eigen::Map<const Mat3> Re(ye.data() + 3), Rs(ys.data() + 3);
-    const Vec3 e = vee_skew(Rs.transpose() * Re);
+    const Vec3 e = so3::vee_skew(Rs.transpose() * Re);
     for (int c = 0; c < 3; ++c) r[3 + c] = e[c];
     for (int c = 0; c < 12; ++c) r[6 + c] = (ye[12 + c] - ys[12 + c]) / s[6 + c];
   }
@@ -353,7 +339,7 @@ struct MultipleShootingSolver::Impl {
         const int j = jb[i];
         store_node_state(ws.cur, j, node);
       }
-      Rbar[i] = orthonormalize(Eigen::Map<const Mat3>(node + 3));
+      Rbar[i] = so3::orthonormalize(Eigen::Map<const Mat3>(node + 3));
       for (int k = 0; k < 3; ++k) {
         z[k] = node[k] / s[k];
         z[3 + k] = 0.0;  // rotations relative to Rbar
