@@ -33,6 +33,9 @@ add_library(softarm_core STATIC
   cpp/src/arclength_lanes.cpp
   cpp/src/shooting.cpp
   cpp/src/multiple_shooting.cpp
+  cpp/src/collocation.cpp
+  cpp/src/solver_choice.cpp
+  cpp/src/auto_solver.cpp
   cpp/src/stepper.cpp
   cpp/src/statics.cpp
   cpp/src/convergence_advice.cpp
@@ -100,7 +103,8 @@ endif()
 if(SOFTARM_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
-  add_executable(softarm_core_tests cpp/tests/test_core.cpp cpp/tests/test_controller.cpp cpp/tests/test_multiple_shooting.cpp)
+  add_executable(softarm_core_tests cpp/tests/test_core.cpp cpp/tests/test_controller.cpp cpp/tests/test_multiple_shooting.cpp
+  cpp/tests/test_collocation.cpp)
   target_sources(softarm_core_tests PRIVATE cpp/tests/test_actuators.cpp)
   target_link_libraries(softarm_core_tests PRIVATE softarm_core GTest::gtest GTest::gtest_main)
   target_compile_options(softarm_core_tests PRIVATE ${SOFTARM_WARNINGS})

@@ -8,7 +8,7 @@
 #include <cmath>
 #include <string>
 
-#include "softarm/multiple_shooting.hpp"
+#include "softarm/auto_solver.hpp"
 #include "softarm/stepper.hpp"
 
 namespace nb = nanobind;
@@ -124,6 +124,13 @@ nb::dict report_dict(const SolveReport& r) {
   d["lane_passes"] = r.lane_passes;
   d["residual"] = r.residual;
   d["flag"] = r.flag;
+  static const char* names[] = {"shooting", "multiple_shooting", "collocation"};
+  d["solver"] = names[static_cast<int>(r.method)];
+  d["segments"] = r.segments;
+  d["sensitivity_exponent"] = r.sensitivity;
+  d["substeps"] = r.substeps;
+  d["jacobian_updates"] = r.jacobian_updates;
+  d["arc_length_scheme"] = r.trapezoidal ? "trapezoidal" : "rk4";
   return d;
 }
 
@@ -203,8 +210,16 @@ NB_MODULE(_core, m) {
         std::unique_ptr<BoundarySolver> bs;
         if (solver == "shooting") bs = std::make_unique<ShootingSolver>(o);
         else if (solver == "multiple_shooting") bs = std::make_unique<MultipleShootingSolver>(mo);
-        else if (solver == "auto") bs = std::make_unique<AutoSolver>(o, mo);
-        else throw InvalidArgument("solver must be 'auto', 'shooting' or 'multiple_shooting', got '" + solver + "'");
+        CollocationOptions co;
+        co.tol = tol;
+        co.max_iterations = max_iterations;
+        co.segments = segments;
+        if (solver == "collocation_trapezoidal") co.scheme = ArcLengthScheme::Trapezoidal;
+        if (solver == "collocation" || solver == "collocation_trapezoidal") bs = std::make_unique<CollocationSolver>(co);
+        else if (solver == "auto") bs = std::make_unique<AutoSolver>(o, mo, co);
+        else if (!bs)
+          throw InvalidArgument("solver must be 'auto', 'shooting', 'multiple_shooting', 'collocation' or 'collocation_trapezoidal', got '" +
+                                solver + "'");
         new (self) Simulator(model, dt, alpha, std::move(bs));
         self->set_solver_name(solver, segments);
       }, "model"_a, "dt"_a, "alpha"_a, "solver"_a = "auto", "tol"_a = ShootingOptions{}.tol,
@@ -244,6 +259,8 @@ NB_MODULE(_core, m) {
       .def_prop_ro("solver_name", &Simulator::solver_name)
       .def_prop_ro("n_terms", &Simulator::n_terms, "Number of attached per-node terms (controllers).")
       .def("reset", &Simulator::reset, "t"_a = 0.0)
+      .def_prop_rw("max_substeps", &Simulator::max_substeps, &Simulator::set_max_substeps,
+                   "A failed step is retried in 2, 4, .. up to this many substeps (1: off).")
       .def("set_dim_scale", &Simulator::set_dim_scale, "scale"_a)
       .def_prop_ro("time", &Simulator::time)
       .def_prop_ro("dt", &Simulator::dt)

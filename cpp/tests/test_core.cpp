@@ -6,7 +6,7 @@
 #include <cstdlib>
 #include <new>
 
-#include "softarm/multiple_shooting.hpp"
+#include "softarm/auto_solver.hpp"
 #include "softarm/stepper.hpp"
 #include "test_rods.hpp"
 
@@ -20,6 +20,7 @@ void* operator new(std::size_t n) {
   if (void* p = std::malloc(n ? n : 1)) return p;
   throw std::bad_alloc();
 }
+long allocations_so_far() { return g_allocs.load(); }  // for the other test files
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 

@@ -176,8 +176,9 @@ def test_lateral_torsional_buckling_of_a_strip_under_its_weight():
 
 
 def test_advice_names_the_segments_that_condition_the_step():
+    # max_substeps=1: the advice about this step, not about its last substep at dt / 8
     sim = Simulator(validation.hanging_soft_arm(40), dt=1e-3, gravity=(0, 0, -9.81),
-                    solver="multiple_shooting", segments=8)
+                    solver="multiple_shooting", segments=8, max_substeps=1)
     with pytest.raises(ConvergenceError) as info:
         sim.step()
     e = info.value
