@@ -40,7 +40,9 @@ def test_scalar_hinf_optimum_matches_analytic(a, rho):
     gamma = rho / np.sqrt(1 + rho ** 2 * a ** 2)
     assert res.gamma_certified == pytest.approx(gamma, rel=1e-4)
     assert res.F[0, 0] == pytest.approx(-1.0 / (rho ** 2 * abs(a)), rel=1e-2)
+    # the LMI bound is a tight certificate of the returned gain, not just any upper bound
     assert res.gamma_certified <= res.gamma_lmi * (1 + 1e-6)
+    assert res.gamma_lmi <= gamma * (1 + 1e-3)
 
 
 def test_siso_static_gain_matches_brute_force_scan():
@@ -49,6 +51,7 @@ def test_siso_static_gain_matches_brute_force_scan():
     scan = min(OF.certified_norm(plant, np.array([[f]])) for f in grid)
     res = OF.hinf_static_output_feedback(plant)
     assert res.gamma_certified <= res.gamma_lmi * (1 + 1e-6)
+    assert res.gamma_lmi <= res.gamma_certified * (1 + 1e-3)
     assert res.gamma_certified <= scan * (1 + 1e-4)
     assert res.gamma_dynamic_lower_bound <= res.gamma_certified
 

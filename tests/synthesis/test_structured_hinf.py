@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from softarm.beam.regulator import beam_plant
-from softarm.synthesis.bmi import algorithm1, algorithm2, algorithm3, initialize
+from softarm.synthesis.bmi import algorithm1, algorithm2, initialize
 from softarm.synthesis.lmi import (
     k_step,
     k_step_cvxpy,
@@ -84,20 +84,7 @@ def test_controllability_lmi_2_11_both_methods(beam5):
         assert np.min(np.linalg.eigvalsh(P0)) > 0
 
 
-@pytest.mark.parametrize("algo", [algorithm1, algorithm2, algorithm3])
-def test_algorithms_structure_and_certificate(beam5, init5, algo):
-    mask = tridiagonal_mask(5)
-    res = algo(beam5, mask, init=init5, max_iter=8)
-    assert np.all(res.K[~mask] == 0)
-    assert np.count_nonzero(res.K) == mask.sum()
-    # independent certificate equals the LMI level within the P-step margin
-    assert res.gamma_certified <= res.gamma_lmi * (1 + 1e-6)
-    assert lmi_max_eig(beam5.reduced(), res.P, res.K, res.gamma_lmi) < 0
-    assert res.gamma_certified == pytest.approx(closed_loop_norm(beam5, res.K).gamma, rel=1e-9)
-    assert res.gamma_certified >= 1.0  # feedthrough floor ||D11|| = 1 (Errata E4)
-    assert res.gamma_certified <= init5.gamma * (1 + 1e-6)
-    steps = [h["gamma"] for h in res.history if h["step"] == "P"]
-    assert len(steps) >= 2
+# Algorithms 1-3 (descent, certificate, structure, step rules): test_algorithms_progress.py
 
 
 def test_unstructured_optimum_is_a_lower_bound(beam5, init5):
