@@ -13,28 +13,46 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 PY = ROOT / "python" / "softarm"
-SYN_TESTS = ["tests/synthesis/test_algorithms_progress.py", "tests/synthesis/test_structured_hinf.py"]
+SYSID_TESTS = ["tests/sysid"]
+SYN_TESTS = ["tests/synthesis/test_algorithms_progress.py",
+             "tests/synthesis/test_structured_hinf.py"]
 
 # name: (file, original text, mutated text, tests to run)
 MUTANTS = {
-    "alg12_zero_iterations": ("synthesis/bmi.py", "    for it in range(1, max_iter + 1):\n        ks: KStep",
-                              "    for it in range(1, 1):\n        ks: KStep", SYN_TESTS),
-    "alg3_zero_iterations": ("synthesis/bmi.py", "    for it in range(1, max_iter + 1):\n        ks = k_step",
-                             "    for it in range(1, 1):\n        ks = k_step", SYN_TESTS),
-    "alg3_ignores_k_bound": ("synthesis/bmi.py", "center=K, radius=eps1)", "center=K, radius=None)",
-                             SYN_TESTS),
-    "alg3_ignores_p_bound": ("synthesis/bmi.py", "t = min(1.0, eps2 / max(", "t = 1.0 or min(1.0, eps2 / max(",
-                             SYN_TESTS),
-    "alg2_ignores_alpha": ("synthesis/bmi.py", "K = K + alpha * (ks.K - K)", "K = ks.K", SYN_TESTS),
-    "minimal_riccati_p_step": ("synthesis/lmi.py", 'thetas = (0.5, 0.1, 0.01, 1e-3, 0.0) if which == "central" else (0.0,)',
-                               "thetas = (0.0,)", SYN_TESTS),
-    "bmi_lmi_bound_1e30": ("synthesis/bmi.py", "    g_lmi = lmi_gamma(work, P, K)\n",
-                           "    g_lmi = 1e30\n", SYN_TESTS),
-    "alg3_lmi_bound_1e30": ("synthesis/bmi.py", 'return _finish("algorithm_3", init, plant, K, P, gamma_b,',
-                            'return _finish("algorithm_3", init, plant, K, P, 1e30,', SYN_TESTS),
-    "sof_lmi_bound_1e30": ("synthesis/output_feedback.py", "return SOFResult(best_F, best_g, cert,",
-                           "return SOFResult(best_F, 1e30, cert,",
-                           ["tests/manipulator/test_manip_lmi_observer.py"]),
+    "alg12_zero_iterations": (
+        "synthesis/bmi.py", "    for it in range(1, max_iter + 1):\n        ks: KStep",
+        "    for it in range(1, 1):\n        ks: KStep", SYN_TESTS),
+    "alg3_zero_iterations": (
+        "synthesis/bmi.py", "    for it in range(1, max_iter + 1):\n        ks = k_step",
+        "    for it in range(1, 1):\n        ks = k_step", SYN_TESTS),
+    "alg3_ignores_k_bound": (
+        "synthesis/bmi.py", "center=K, radius=eps1)", "center=K, radius=None)", SYN_TESTS),
+    "alg3_ignores_p_bound": (
+        "synthesis/bmi.py", "t = min(1.0, eps2 / max(", "t = 1.0 or min(1.0, eps2 / max(",
+        SYN_TESTS),
+    "alg2_ignores_alpha": (
+        "synthesis/bmi.py", "K = K + alpha * (ks.K - K)", "K = ks.K", SYN_TESTS),
+    "minimal_riccati_p_step": (
+        "synthesis/lmi.py",
+        'thetas = (0.5, 0.1, 0.01, 1e-3, 0.0) if which == "central" else (0.0,)',
+        "thetas = (0.0,)", SYN_TESTS),
+    "bmi_lmi_bound_1e30": (
+        "synthesis/bmi.py", "    g_lmi = lmi_gamma(work, P, K)\n", "    g_lmi = 1e30\n",
+        SYN_TESTS),
+    "alg3_lmi_bound_1e30": (
+        "synthesis/bmi.py", 'return _finish("algorithm_3", init, plant, K, P, gamma_b,',
+        'return _finish("algorithm_3", init, plant, K, P, 1e30,', SYN_TESTS),
+    "sof_lmi_bound_1e30": (
+        "synthesis/output_feedback.py", "return SOFResult(best_F, best_g, cert,",
+        "return SOFResult(best_F, 1e30, cert,", ["tests/manipulator/test_manip_lmi_observer.py"]),
+    "order_hardcoded_4": (
+        "sysid/subspace.py", "    n = int(order)\n", "    n = 4\n", SYSID_TESTS),
+    "held_out_fit_on_estimation_data": (
+        "sysid/subspace.py", '"validation": fit_report(mdl, val)',
+        '"validation": fit_report(mdl, est)', SYSID_TESTS),
+    "order_selected_on_estimation_data": (
+        "sysid/subspace.py", "rep = fit_report(mdl, validation)",
+        "rep = fit_report(mdl, estimation)", SYSID_TESTS),
 }
 
 
@@ -50,8 +68,9 @@ def run(names: list[str]) -> int:
             continue
         try:
             path.write_text(src.replace(old, new))
-            r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
-                                *tests], cwd=ROOT, capture_output=True, text=True)
+            r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p",
+                                "no:cacheprovider", *tests], cwd=ROOT, capture_output=True,
+                               text=True)
         finally:
             path.write_text(src)
         failed = [ln for ln in r.stdout.splitlines() if ln.startswith("FAILED")]

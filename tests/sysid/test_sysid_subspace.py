@@ -14,6 +14,8 @@ from softarm.manipulator.model import printed_model_25mm
 from softarm.sysid import subspace as S
 from softarm.sysid.io import load_csv, load_log, save_csv
 
+pytestmark = pytest.mark.usefixtures("single_thread_blas")
+
 DT = 0.02          # s, 50 Hz camera rate
 N_EST = 30000      # 600 s: three time constants of the slowest pole (194 s)
 N_VAL = 10000
