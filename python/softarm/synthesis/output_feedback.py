@@ -35,7 +35,14 @@ from softarm.synthesis.observer import check_detectable, check_stabilizable
 
 @dataclass(frozen=True)
 class GeneralizedPlant:
-    """Matrices of (2.25); shapes A (n,n), B1 (n,nw), B2 (n,nu), C1 (nz,n), C2 (ny,n), ..."""
+    """Generalized plant (2.25) for output feedback u = F y.
+
+    ``x' = A x + B1 w + B2 u`` (continuous, ``dt=None``) or ``x[k+1] = ...`` (discrete,
+    sample time ``dt`` in s); ``z = C1 x + D11 w + D12 u``; ``y = C2 x + D21 w + D22 u``.
+
+    Shapes: A (n, n), B1 (n, nw), B2 (n, nu), C1 (nz, n), C2 (ny, n), D11 (nz, nw),
+    D12 (nz, nu), D21 (ny, nw), D22 (ny, nu); D22 may be non-zero.
+    """
 
     A: np.ndarray
     B1: np.ndarray
@@ -46,12 +53,124 @@ class GeneralizedPlant:
     D12: np.ndarray
     D21: np.ndarray
     D22: np.ndarray
+    dt: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21", "D22"):
+            M = np.atleast_2d(np.asarray(getattr(self, name), dtype=float))
+            if not np.all(np.isfinite(M)):
+                raise ValueError(f"GeneralizedPlant.{name} contains NaN or inf")
+            object.__setattr__(self, name, M)
+        n = self.A.shape[0]
+        nw, nu = self.B1.shape[1], self.B2.shape[1]
+        nz, ny = self.C1.shape[0], self.C2.shape[0]
+        want = {"A": (n, n), "B1": (n, nw), "B2": (n, nu), "C1": (nz, n), "C2": (ny, n),
+                "D11": (nz, nw), "D12": (nz, nu), "D21": (ny, nw), "D22": (ny, nu)}
+        for name, shape in want.items():
+            if getattr(self, name).shape != shape:
+                raise ValueError(f"GeneralizedPlant.{name} has shape "
+                                 f"{getattr(self, name).shape}, expected {shape}")
+        if self.dt is not None and not (np.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"GeneralizedPlant.dt must be None (continuous) or > 0 s, got "
+                             f"{self.dt}")
+
+    @property
+    def discrete(self) -> bool:
+        """True for a discrete-time plant (``dt`` set)."""
+        return self.dt is not None
+
+    @classmethod
+    def from_statespace(cls, sys, n_controls: int, n_measurements: int) -> GeneralizedPlant:
+        """Partition a python-control ``StateSpace`` with inputs [w; u] and outputs [z; y].
+
+        The last ``n_controls`` inputs are u, the last ``n_measurements`` outputs are y.
+        A discrete system (``sys.dt`` > 0) gives a discrete plant; ``dt = True`` (unspecified
+        sampling time) is rejected.
+        """
+        A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
+        m, p = B.shape[1], C.shape[0]
+        if not (0 < n_controls < m and 0 < n_measurements < p):
+            raise ValueError(f"need 0 < n_controls < {m} inputs and 0 < n_measurements < {p} "
+                             f"outputs; got {n_controls}, {n_measurements}")
+        dt = sys.dt
+        if dt is True:
+            raise ValueError("StateSpace.dt is True (unspecified); give the sample time in s")
+        dt = None if not dt else float(dt)
+        iw, iz = m - n_controls, p - n_measurements
+        return cls(A, B[:, :iw], B[:, iw:], C[:iz], C[iz:], D[:iz, :iw], D[:iz, iw:],
+                   D[iz:, :iw], D[iz:, iw:], dt)
 
     def transformed(self, T: np.ndarray) -> GeneralizedPlant:
         """The same plant in state coordinates x = T xi (static output gains are unchanged)."""
         Ti = np.linalg.inv(T)
         return GeneralizedPlant(Ti @ self.A @ T, Ti @ self.B1, Ti @ self.B2, self.C1 @ T,
-                                self.C2 @ T, self.D11, self.D12, self.D21, self.D22)
+                                self.C2 @ T, self.D11, self.D12, self.D21, self.D22, self.dt)
+
+    def with_(self, **kw) -> GeneralizedPlant:
+        """Copy with some matrices replaced."""
+        d = {k: getattr(self, k) for k in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21",
+                                           "D22", "dt")}
+        d.update(kw)
+        return GeneralizedPlant(**d)
+
+
+def bilinear_equivalent(plant: GeneralizedPlant) -> GeneralizedPlant:
+    """Continuous plant with the same frequency responses on a warped axis (z = (1+s)/(1-s)).
+
+    A static gain commutes with the substitution, so the closed loops of both plants under the
+    same F have equal H-inf norms and the same stability. Raises ValueError when A has an
+    eigenvalue at -1.
+    """
+    if not plant.discrete:
+        return plant
+    n = plant.A.shape[0]
+    M = plant.A + np.eye(n)
+    if np.linalg.cond(M) > 1e12:
+        raise ValueError("the discrete plant has a pole at z = -1; no bilinear equivalent")
+    Mi = np.linalg.inv(M)
+    r2 = np.sqrt(2.0)
+    B = np.hstack([plant.B1, plant.B2])
+    C = np.vstack([plant.C1, plant.C2])
+    Ac = Mi @ (plant.A - np.eye(n))
+    Bc = r2 * Mi @ B
+    Cc = r2 * C @ Mi
+    Dc = np.block([[plant.D11, plant.D12], [plant.D21, plant.D22]]) - C @ Mi @ B
+    nw, nz = plant.B1.shape[1], plant.C1.shape[0]
+    return GeneralizedPlant(Ac, Bc[:, :nw], Bc[:, nw:], Cc[:nz], Cc[nz:], Dc[:nz, :nw],
+                            Dc[:nz, nw:], Dc[nz:, :nw], Dc[nz:, nw:], None)
+
+
+def fixed_order_augmentation(plant: GeneralizedPlant, order: int) -> GeneralizedPlant:
+    """Plant whose static gains are the dynamic controllers of ``order`` k.
+
+    States [x; xk], controls [u; uk], measurements [xk; y]: the static gain
+    ``F = [[Ak, Bk], [Ck, Dk]]`` (shape (k + nu, k + ny)) of the augmented plant is the
+    controller ``xk' = Ak xk + Bk y, u = Ck xk + Dk y``. Split a result with
+    :func:`split_dynamic_gain`.
+    """
+    k = int(order)
+    if k < 0:
+        raise ValueError(f"order must be >= 0, got {order}")
+    if k == 0:
+        return plant
+    n, nu, ny = plant.A.shape[0], plant.B2.shape[1], plant.C2.shape[0]
+    nw, nz = plant.B1.shape[1], plant.C1.shape[0]
+    Z = np.zeros
+    return GeneralizedPlant(
+        np.block([[plant.A, Z((n, k))], [Z((k, n + k))]]),
+        np.vstack([plant.B1, Z((k, nw))]),
+        np.block([[Z((n, k)), plant.B2], [np.eye(k), Z((k, nu))]]),
+        np.hstack([plant.C1, Z((nz, k))]),
+        np.block([[Z((k, n)), np.eye(k)], [plant.C2, Z((ny, k))]]),
+        plant.D11, np.hstack([Z((nz, k)), plant.D12]),
+        np.vstack([Z((k, nw)), plant.D21]),
+        np.block([[Z((k, k)), Z((k, nu))], [Z((ny, k)), plant.D22]]), plant.dt)
+
+
+def split_dynamic_gain(F: np.ndarray, order: int):
+    """(Ak, Bk, Ck, Dk) of a gain from :func:`fixed_order_augmentation`."""
+    k = int(order)
+    return F[:k, :k], F[:k, k:], F[k:, :k], F[k:, k:]
 
 
 def tracking_plant(A, B, C, D, variant: str = "error") -> GeneralizedPlant:
@@ -87,7 +206,10 @@ def closed_loop(plant: GeneralizedPlant, F: np.ndarray):
     nu, ny = plant.B2.shape[1], plant.C2.shape[0]
     if F.shape != (nu, ny):
         raise ValueError(f"F must have shape ({nu}, {ny}), got {F.shape}")
-    M = np.linalg.inv(np.eye(nu) - F @ plant.D22)
+    W = np.eye(nu) - F @ plant.D22
+    if np.linalg.cond(W) > 1e12:
+        raise ValueError("the loop u = F y is not well posed: I - F D22 is singular")
+    M = np.linalg.inv(W)
     FM = M @ F                                       # u = FM (C2 x + D21 w)
     Acl = plant.A + plant.B2 @ FM @ plant.C2
     Bcl = plant.B1 + plant.B2 @ FM @ plant.D21
@@ -96,14 +218,23 @@ def closed_loop(plant: GeneralizedPlant, F: np.ndarray):
     return Acl, Bcl, Ccl, Dcl
 
 
+def is_stable(plant: GeneralizedPlant, Acl: np.ndarray, decay_rate: float = 0.0) -> bool:
+    """Poles of Acl left of -decay_rate (continuous) or inside the unit disc (discrete)."""
+    ev = np.linalg.eigvals(Acl)
+    if plant.discrete:
+        return bool(np.all(np.abs(ev) < 1.0))
+    return bool(np.all(ev.real < -decay_rate))
+
+
 def certified_norm(plant: GeneralizedPlant, F: np.ndarray) -> float:
     """Closed-loop H-inf norm by python-control/slycot (independent of our LMIs); inf if unstable."""
     import control
 
     Acl, Bcl, Ccl, Dcl = closed_loop(plant, F)
-    if np.max(np.linalg.eigvals(Acl).real) >= 0:
+    if not is_stable(plant, Acl):
         return float("inf")
-    return float(control.linfnorm(control.ss(Acl, Bcl, Ccl, Dcl), tol=1e-8)[0])
+    sys = control.ss(Acl, Bcl, Ccl, Dcl, plant.dt if plant.discrete else 0)
+    return float(control.linfnorm(sys, tol=1e-8)[0])
 
 
 def _null(M: np.ndarray) -> np.ndarray:
@@ -207,14 +338,20 @@ def dynamic_lower_bound(plant: GeneralizedPlant, eps: float = 1e-7) -> float:
     return float(g.value)
 
 
-def _f_step(pl: GeneralizedPlant, P: np.ndarray, eps: float):
-    """min gamma over F with the Lyapunov matrix P fixed (bounded-real LMI, linear in F)."""
+def _f_step(pl: GeneralizedPlant, P: np.ndarray, eps: float, mask=None, gain_bound=None):
+    """min gamma over F with the Lyapunov matrix P fixed (bounded-real LMI, linear in F);
+    entries outside ``mask`` are zero, ``|F_ij| <= gain_bound``."""
     nu, ny = pl.B2.shape[1], pl.C2.shape[0]
     nw, nz = pl.B1.shape[1], pl.C1.shape[0]
     if np.any(pl.D22):
         raise ValueError("F-step needs D22 = 0 (a strictly proper measured path)")
     F = cp.Variable((nu, ny))
     g = cp.Variable()
+    extra = []
+    if mask is not None and not np.all(mask):
+        extra.append(cp.multiply(~mask, F) == 0)
+    if gain_bound is not None:
+        extra.append(cp.abs(F) <= gain_bound)
     Acl = pl.A + pl.B2 @ F @ pl.C2
     Bcl = pl.B1 + pl.B2 @ F @ pl.D21
     Ccl = pl.C1 + pl.D12 @ F @ pl.C2
@@ -222,9 +359,13 @@ def _f_step(pl: GeneralizedPlant, P: np.ndarray, eps: float):
     M = cp.bmat([[Acl.T @ P + P @ Acl, P @ Bcl, Ccl.T],
                  [Bcl.T @ P, -g * np.eye(nw), Dcl.T],
                  [Ccl, Dcl, -g * np.eye(nz)]])
-    prob = cp.Problem(cp.Minimize(g), [_lmi_margin(0.5 * (M + M.T), eps)])
+    prob = cp.Problem(cp.Minimize(g), [_lmi_margin(0.5 * (M + M.T), eps)] + extra)
     _solve(prob)
     Fv = np.asarray(F.value)
+    if mask is not None:
+        Fv = np.where(mask, Fv, 0.0)
+    if gain_bound is not None:
+        Fv = np.clip(Fv, -gain_bound, gain_bound)
     return Fv, _verified_gamma(pl, Fv, P, float(g.value))
 
 
@@ -266,24 +407,11 @@ def _p_step(pl: GeneralizedPlant, F: np.ndarray, eps: float):
     return Pv, _verified_gamma(pl, F, Pv, float(g.value))
 
 
-def hinf_static_output_feedback(plant: GeneralizedPlant, gamma_slack: float = 1.05,
-                                ccl_iterations: int = 30, alternations: int = 30,
-                                gamma_raises: int = 6, polish: bool = True,
-                                eps: float = 1e-7) -> SOFResult:
-    """Static H-inf output feedback u = F y by the Duan-Yu conditions with P1 P2 = I.
-
-    1. gamma_dyn = min gamma s.t. the theorem's LMIs (a lower bound, full-order dynamic).
-    2. At gamma = gamma_slack * gamma_dyn, cone complementarity: minimize trace(P1_k P2 + P2_k P1)
-       subject to the LMIs until ||P1 P2 - I|| is small (P1 = P2^-1); if it stalls, raise gamma
-       by 25 % (at most ``gamma_raises`` times) and repeat.
-    3. F-step with P = P1 fixed (bounded-real LMI linear in F), then alternate P- and F-steps.
-    4. ``polish``: Nelder-Mead on the certified norm over the entries of F, then a final P-step
-       so that ``gamma_lmi`` is the bounded-real LMI bound of the returned gain.
-
-    Returns an :class:`SOFResult`; ``gamma_certified`` is the python-control norm of the closed
-    loop and is <= gamma_lmi up to solver tolerance. Raises ValueError for an unstabilizable or
-    undetectable plant, RuntimeError when no stabilizing static gain is found.
-    """
+def _sof_continuous(plant: GeneralizedPlant, gamma_slack: float = 1.05,
+                    ccl_iterations: int = 30, alternations: int = 30,
+                    gamma_raises: int = 6, polish: bool = True,
+                    eps: float = 1e-7, mask=None, gain_bound=None) -> SOFResult:
+    """Steps 1-4 of :func:`hinf_static_output_feedback` for a continuous plant, D22 = 0."""
     _check_plant(plant)
     T = balancing_transform(plant)
     pl = plant.transformed(T)
@@ -312,7 +440,7 @@ def hinf_static_output_feedback(plant: GeneralizedPlant, gamma_slack: float = 1.
     P = Xk
     for _ in range(alternations):
         try:
-            F, g_lmi = _f_step(pl, P, eps)
+            F, g_lmi = _f_step(pl, P, eps, mask, gain_bound)
         except RuntimeError:
             break
         if g_lmi < best_g * (1 - 1e-6):
@@ -330,20 +458,113 @@ def hinf_static_output_feedback(plant: GeneralizedPlant, gamma_slack: float = 1.
     if not np.isfinite(cert):
         raise RuntimeError("the static gain from the LMIs does not stabilize the plant")
     if polish:
-        # local descent on the true closed-loop norm (F-P alternation tends to stall), then a
-        # P-step LMI at the final gain so the reported bound is again an LMI certificate
-        shape = best_F.shape
-        res = minimize(lambda f: certified_norm(plant, f.reshape(shape)), best_F.ravel(),
-                       method="Nelder-Mead", options={"maxiter": 400 * best_F.size,
-                                                      "xatol": 1e-6, "fatol": 1e-9})
+        # local descent on the true closed-loop norm over the free entries (the F-P
+        # alternation tends to stall), inside the gain bound
+        free = np.ones(best_F.shape, bool) if mask is None else np.asarray(mask, bool)
+
+        def objective(f):
+            F = np.zeros(best_F.shape)
+            F[free] = f
+            if gain_bound is not None and np.max(np.abs(f)) > gain_bound:
+                return np.inf
+            return certified_norm(plant, F)
+
+        res = minimize(objective, best_F[free], method="Nelder-Mead",
+                       options={"maxiter": 400 * int(free.sum()), "xatol": 1e-6,
+                                "fatol": 1e-9})
         if res.fun < cert:
-            try:
-                _, g_new = _p_step(pl, res.x.reshape(shape), eps)
-                best_F, best_g = res.x.reshape(shape), g_new
-                cert = certified_norm(plant, best_F)
-            except RuntimeError:
-                pass
+            best_F = np.zeros(best_F.shape)
+            best_F[free] = res.x
+            cert = certified_norm(plant, best_F)
+    # the reported bound is the bounded-real LMI at the returned gain (tight: the P-step
+    # optimum); if that SDP fails no bound is reported (nan), never a stale, loose one
+    try:
+        _, best_g = _p_step(pl, best_F, eps)
+    except RuntimeError:
+        best_g = float("nan")
     return SOFResult(best_F, best_g, cert, g_dyn, resid, it)
+
+
+def hinf_static_output_feedback(plant: GeneralizedPlant, mask=None, gain_bound=None,
+                                decay_rate: float = 0.0, gamma_slack: float = 1.05,
+                                ccl_iterations: int = 30, alternations: int = 30,
+                                gamma_raises: int = 6, polish: bool = True,
+                                eps: float = 1e-7) -> SOFResult:
+    """Static H-inf output feedback u = F y by the Duan-Yu conditions with P1 P2 = I.
+
+    Parameters
+    ----------
+    plant : :class:`GeneralizedPlant`, continuous or discrete, D22 may be non-zero. For a
+        dynamic controller of order k pass ``fixed_order_augmentation(plant, k)``.
+    mask : (nu, ny) bool, optional; entries of F outside it are exactly zero (decentralized,
+        banded, tridiagonal structures). With D22 != 0 only the full mask is accepted (the
+        loop shift below does not preserve sparsity).
+    gain_bound : optional bound ``|F_ij| <= gain_bound`` (units of u per unit of y), so that
+        the gain is implementable (without it the optimum can sit at gains that put poles at
+        -1e8 rad/s for a 0.2 % better gamma).
+    decay_rate : alpha >= 0 in 1/s (continuous plants): the synthesis runs on A + alpha I, so
+        every closed-loop pole lies left of -alpha.
+    gamma_slack, ccl_iterations, alternations, gamma_raises, polish, eps : see below.
+
+    Method
+    ------
+    A discrete plant is replaced by its bilinear equivalent (same norm and stability for every
+    static F); D22 != 0 by the loop shift F~ = (I - F D22)^-1 F (design for D22 = 0, then
+    F = F~ (I + D22 F~)^-1). No stabilizing start is needed: the cone-complementarity phase
+    below is the stabilization phase.
+
+    1. gamma_dyn = min gamma s.t. the theorem's LMIs (a lower bound, full-order dynamic).
+    2. At gamma = gamma_slack * gamma_dyn, cone complementarity: minimize trace(P1_k P2 + P2_k P1)
+       subject to the LMIs until ||P1 P2 - I|| is small (P1 = P2^-1); if it stalls, raise gamma
+       by 25 % (at most ``gamma_raises`` times) and repeat.
+    3. F-step with P = P1 fixed (bounded-real LMI linear in F, with mask and bound), then
+       alternate P- and F-steps.
+    4. ``polish``: Nelder-Mead on the certified norm over the free entries of F, then a final
+       P-step so that ``gamma_lmi`` is the bounded-real LMI bound of the returned gain (nan if
+       that SDP fails).
+
+    Returns
+    -------
+    :class:`SOFResult`; ``gamma_certified`` is the python-control norm of the closed loop of
+    the given plant (unshifted) and ``gamma_lmi`` the LMI level of the (shifted, transformed)
+    design plant. Raises ValueError for an unstabilizable or undetectable plant or a bad mask,
+    RuntimeError when no stabilizing static gain is found.
+    """
+    if decay_rate < 0 or not np.isfinite(decay_rate):
+        raise ValueError(f"decay_rate must be finite and >= 0 (1/s), got {decay_rate}")
+    if decay_rate and plant.discrete:
+        raise ValueError("decay_rate applies to continuous plants; for a discrete plant "
+                         "scale A by 1 / r to keep the poles inside radius r")
+    nu, ny = plant.B2.shape[1], plant.C2.shape[0]
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != (nu, ny):
+            raise ValueError(f"mask must have shape ({nu}, {ny}) (nu, ny), got {mask.shape}")
+        if not mask.any():
+            raise ValueError("mask has no free entry")
+        if np.any(plant.D22) and not mask.all():
+            raise ValueError("a structured mask needs D22 = 0 (the D22 loop shift fills F)")
+    if gain_bound is not None and not gain_bound > 0:
+        raise ValueError(f"gain_bound must be > 0, got {gain_bound}")
+    work = bilinear_equivalent(plant)
+    if decay_rate:
+        work = work.with_(A=work.A + decay_rate * np.eye(work.A.shape[0]))
+    D22 = work.D22
+    if np.any(D22):
+        if gain_bound is not None:
+            raise ValueError("gain_bound with D22 != 0 is not supported (the loop shift "
+                             "changes the gain)")
+        work = work.with_(D22=np.zeros_like(D22))
+    res = _sof_continuous(work, gamma_slack, ccl_iterations, alternations, gamma_raises,
+                          polish, eps, mask, gain_bound)
+    F = res.F
+    if np.any(D22):
+        F = F @ np.linalg.inv(np.eye(ny) + D22 @ F)
+    cert = certified_norm(plant, F)
+    if not np.isfinite(cert):
+        raise RuntimeError("the designed gain does not stabilize the plant")
+    return SOFResult(F, res.gamma_lmi, cert, res.gamma_dynamic_lower_bound,
+                     res.coupling_residual, res.iterations)
 
 
 def integral_tracking_plant(A, B, C, W_int: float = 1.0, W_u: float = 1e-5) -> GeneralizedPlant:
