@@ -227,7 +227,8 @@ def is_stable(plant: GeneralizedPlant, Acl: np.ndarray, decay_rate: float = 0.0)
 
 
 def certified_norm(plant: GeneralizedPlant, F: np.ndarray) -> float:
-    """Closed-loop H-inf norm by python-control/slycot (independent of our LMIs); inf if unstable."""
+    """Closed-loop H-inf norm by python-control/slycot (independent of our LMIs, continuous or
+    discrete); inf if the closed loop is unstable."""
     import control
 
     Acl, Bcl, Ccl, Dcl = closed_loop(plant, F)
