@@ -41,13 +41,11 @@ def test_from_statespace_partitions_inputs_and_outputs():
         OF.GeneralizedPlant(p.A, p.B1, np.ones((2, 1)), p.C1, p.C2, p.D11, p.D12, p.D21, p.D22)
 
 
-@pytest.mark.xfail(strict=True, raises=RuntimeError, reason="known limitation: the "
-                   "cone-complementarity stabilization phase does not find the stabilizing "
-                   "static gains of this open-loop unstable plant (a grid scan does: 31.0)")
 def test_unstable_plant_lmi_bound_is_tight_and_gain_bounded():
     plant = _siso(a21=+0.1)                            # open-loop pole at +0.2
     assert np.max(np.linalg.eigvals(plant.A).real) > 0
-    res = OF.hinf_static_output_feedback(plant, gain_bound=5.0)
+    res = OF.hinf_static_output_feedback(plant, gain_bound=5.0, ccl_iterations=10,
+                                         gamma_raises=1)
     assert abs(res.F[0, 0]) <= 5.0
     assert res.gamma_certified <= res.gamma_lmi <= res.gamma_certified * (1 + 1e-3)
     scan = _scan(plant, np.linspace(-5.0, 5.0, 401))
@@ -57,7 +55,7 @@ def test_unstable_plant_lmi_bound_is_tight_and_gain_bounded():
 def test_plant_no_static_gain_stabilizes_raises():
     plant = _siso(a21=+0.5)
     assert not np.isfinite(_scan(plant, np.linspace(-5.0, 5.0, 401)))
-    with pytest.raises(RuntimeError, match="no stabilizing static output feedback"):
+    with pytest.raises(RuntimeError, match="stabilization phase reached spectral abscissa"):
         OF.hinf_static_output_feedback(plant, ccl_iterations=10, gamma_raises=2)
 
 

@@ -408,6 +408,44 @@ def _p_step(pl: GeneralizedPlant, F: np.ndarray, eps: float):
     return Pv, _verified_gamma(pl, F, Pv, float(g.value))
 
 
+def _stabilize(pl: GeneralizedPlant, mask, gain_bound, margin: float = 1e-3,
+               seed: int = 0, starts: int = 12) -> np.ndarray:
+    """A static gain with spectral abscissa of A + B2 F C2 below -margin (times the scale of
+    A): Nelder-Mead on the spectral abscissa over the free entries, from F = 0 and from
+    random starts of growing size. Raises RuntimeError when none is found."""
+    nu, ny = pl.B2.shape[1], pl.C2.shape[0]
+    free = np.ones((nu, ny), bool) if mask is None else np.asarray(mask, bool)
+    scale = max(1.0, float(np.linalg.norm(pl.A, 2)))
+    target = -margin * scale
+
+    def gain(f):
+        F = np.zeros((nu, ny))
+        F[free] = f
+        return F
+
+    def abscissa(f):
+        if gain_bound is not None and np.max(np.abs(f)) > gain_bound:
+            return np.inf
+        return float(np.max(np.linalg.eigvals(pl.A + pl.B2 @ gain(f) @ pl.C2).real))
+
+    rng = np.random.default_rng(seed)
+    best = (np.inf, None)
+    for k in range(starts):
+        f0 = np.zeros(int(free.sum())) if k == 0 else \
+            rng.standard_normal(int(free.sum())) * 10.0 ** (k % 4 - 1)
+        if gain_bound is not None:
+            f0 = np.clip(f0, -gain_bound, gain_bound)
+        res = minimize(abscissa, f0, method="Nelder-Mead",
+                       options={"maxiter": 300 * f0.size, "xatol": 1e-8, "fatol": 1e-10})
+        if res.fun < best[0]:
+            best = (res.fun, res.x)
+        if best[0] < target:
+            return gain(best[1])
+    raise RuntimeError(f"the stabilization phase reached spectral abscissa {best[0]:.4g} "
+                       f"(needs < {target:.3g}; the plant may not be stabilizable by a static "
+                       f"gain with this mask)")
+
+
 def _sof_continuous(plant: GeneralizedPlant, gamma_slack: float = 1.05,
                     ccl_iterations: int = 30, alternations: int = 30,
                     gamma_raises: int = 6, polish: bool = True,
@@ -452,9 +490,26 @@ def _sof_continuous(plant: GeneralizedPlant, gamma_slack: float = 1.05,
             P, _ = _p_step(pl, F, eps)
         except RuntimeError:
             break
-    if best_F is None:
-        raise RuntimeError(f"no stabilizing static output feedback found at gamma {g_fix:.4g} "
-                           f"(coupling residual ||P1 P2 - I|| = {resid:.2e})")
+    if best_F is None or not np.isfinite(certified_norm(plant, best_F)):
+        # stabilization phase: the coupling P1 P2 = I was not reached; find a stabilizing
+        # gain directly, then descend by P-/F-step alternation from it
+        try:
+            best_F = _stabilize(pl, mask, gain_bound)
+        except RuntimeError as exc:
+            raise RuntimeError(f"no stabilizing static output feedback found: cone "
+                               f"complementarity stalled at gamma {g_fix:.4g} (coupling "
+                               f"residual ||P1 P2 - I|| = {resid:.2e}) and {exc}") from exc
+        g_best = certified_norm(plant, best_F)
+        for _ in range(alternations):
+            try:
+                P, _ = _p_step(pl, best_F, eps)
+                F, _ = _f_step(pl, P, eps, mask, gain_bound)
+            except RuntimeError:
+                break
+            g = certified_norm(plant, F)
+            if not g < g_best * (1 - 1e-6):
+                break
+            best_F, g_best = F, g
     cert = certified_norm(plant, best_F)
     if not np.isfinite(cert):
         raise RuntimeError("the static gain from the LMIs does not stabilize the plant")
