@@ -18,7 +18,11 @@ def test_quick_reproduce_records_match_the_saved_gains(tmp_path, capsys):
     assert rc == 0
     records = json.loads(capsys.readouterr().out)
     synth = {r["algorithm"]: r for r in records if r["record_type"] == "synthesis"}
-    assert {"algorithm_1", "algorithm_2", "algorithm_3", "algorithm_2_decay"} <= set(synth)
+    assert {"algorithm_1", "algorithm_2", "algorithm_3", "algorithm_2_decay",
+            "algorithm_1_pd_init", "algorithm_2_pd_init", "algorithm_3_pd_init"} <= set(synth)
+    # Algorithms 1 and 2 keep their best iterate: never above their start
+    for name in ("algorithm_1", "algorithm_2", "algorithm_1_pd_init", "algorithm_2_pd_init"):
+        assert synth[name]["gamma_certified"] <= synth[name]["gamma_start"] * (1 + 1e-9)
     plant = beam_plant(N=N).reduced()
     mask = tridiagonal_mask(N)
     for name, r in synth.items():

@@ -5,7 +5,8 @@ quasi-Newton method) next to the published gammas. Every gamma in the table is c
 the Hamiltonian-bisection norm of the final controller.
 
 Rows: ``algorithm_1``, ``algorithm_2``, ``algorithm_3`` as in the dissertation (Section 2.1.4
-initialization, no decay constraint); ``algorithm_2_decay`` (Algorithm 2 with the decay-rate
+initialization, no decay constraint); ``algorithm_<k>_pd_init`` the same algorithms started
+from the per-segment PD gain (``--pd-gains``) instead; ``algorithm_2_decay`` (Algorithm 2 with the decay-rate
 constraint, poles left of -alpha); ``quasi_newton_decay`` (our BFGS on the true norm, same
 decay constraint, started from the ``algorithm_2_decay`` gain); ``diagonal_pd_reference``
 (a hand-built structured gain, each segment its own PD loop, showing what the printed model
@@ -25,7 +26,8 @@ import numpy as np
 from softarm.reference import section
 
 PUBLISHED_KEYS = {"algorithm_1": "algorithm_1", "algorithm_2": "algorithm_2",
-                  "algorithm_3": "algorithm_3"}
+                  "algorithm_3": "algorithm_3", "algorithm_1_pd_init": "algorithm_1",
+                  "algorithm_2_pd_init": "algorithm_2", "algorithm_3_pd_init": "algorithm_3"}
 
 
 def _log(msg: str) -> None:
@@ -163,6 +165,7 @@ def run(N: int, bc: str, decay_rate: float, max_iter: int, rows_per_round: int,
         algorithm2,
         algorithm3,
         initialize,
+        initialize_from_gain,
     )
     from softarm.synthesis.hinf_norm import hinf_norm
     from softarm.synthesis.plant import tridiagonal_mask
@@ -184,6 +187,16 @@ def run(N: int, bc: str, decay_rate: float, max_iter: int, rows_per_round: int,
                                                 max_iter=max_iter, verbose=True)),
             ("algorithm_3", lambda: algorithm3(plant, mask, init=init, eps1=eps1,
                                                 max_iter=max_iter, verbose=True))]
+    # The same algorithms started from the per-segment PD gain of the modal analysis (inside
+    # the tridiagonal set S) instead of the Section 2.1.4 initialization
+    K_pd = np.hstack([-pd_gains[0] * np.eye(N), -pd_gains[1] * np.eye(N)])
+    init_pd = initialize_from_gain(plant, mask, K_pd)
+    jobs += [("algorithm_1_pd_init", lambda: algorithm1(plant, mask, init=init_pd,
+                                                        max_iter=max_iter, verbose=True)),
+             ("algorithm_2_pd_init", lambda: algorithm2(plant, mask, init=init_pd, alpha=alpha,
+                                                        max_iter=max_iter, verbose=True)),
+             ("algorithm_3_pd_init", lambda: algorithm3(plant, mask, init=init_pd, eps1=eps1,
+                                                        max_iter=max_iter, verbose=True))]
     init_d = None
     if decay_rate > 0:
         def alg2_decay():
@@ -209,7 +222,6 @@ def run(N: int, bc: str, decay_rate: float, max_iter: int, rows_per_round: int,
                                                      verbose=True)
     # Reference structured gain from the modal analysis of docs/beam_hinf.md: every segment
     # its own PD loop, K = [-kp I, -kd I] (diagonal, inside the tridiagonal set S of (2.9)).
-    K_pd = np.hstack([-pd_gains[0] * np.eye(N), -pd_gains[1] * np.eye(N)])
     norm_pd = hinf_norm(*plant.closed_loop(K_pd))
     results["diagonal_pd_reference"] = SynthesisResult(
         "diagonal_pd_reference", K_pd, np.empty((0, 0)), norm_pd.gamma, float("nan"), norm_pd,
@@ -222,6 +234,7 @@ def run(N: int, bc: str, decay_rate: float, max_iter: int, rows_per_round: int,
     for name, res in results.items():
         met = response_metrics(plant, res.K, T_s=section("beam_hinf_ch2_1")["T_sim_s"])
         init_time = (init_d.wall_time_s if name == "algorithm_2_decay" and init_d is not None
+                     else init_pd.wall_time_s if name.endswith("_pd_init")
                      else (init.wall_time_s if name.startswith("algorithm") else 0.0))
         rec = {
             "record_type": "synthesis",
@@ -242,6 +255,13 @@ def run(N: int, bc: str, decay_rate: float, max_iter: int, rows_per_round: int,
             "init_wall_time_s": float(init_time),
             "converged": bool(res.converged),
             "structure_exact": bool(np.all(res.K[~mask] == 0)),
+            "gamma_start": _finite_or_none(
+                init_pd.gamma if name.endswith("_pd_init") else
+                init_d.gamma if name == "algorithm_2_decay" and init_d else
+                init.gamma if name.startswith("algorithm") else np.nan),
+            "meets_published": (None if published.get(PUBLISHED_KEYS.get(name, "")) is None
+                                else bool(res.gamma_certified
+                                          <= published[PUBLISHED_KEYS[name]])),
         }
         records.append(rec)
         if out:

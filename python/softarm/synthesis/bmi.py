@@ -136,6 +136,29 @@ def initialize(plant: RegulatorPlant, mask: np.ndarray, decay_rate: float = 0.0,
                      decay_rate)
 
 
+def initialize_from_gain(plant: RegulatorPlant, mask: np.ndarray, K0: np.ndarray,
+                         decay_rate: float = 0.0, p_margin: float = 1e-2) -> InitState:
+    """Start Algorithms 1-3 from a given structured gain instead of Section 2.1.4.
+
+    ``K0`` (nu, n) must follow ``mask`` and keep every closed-loop pole left of
+    ``-decay_rate``; the start is the P-step at K0 (gamma = its certified norm). For the beam a
+    per-segment PD gain from the modal analysis (docs/beam_hinf.md) is such a start; the
+    2.1.4 route structures K in one jump from the unstructured optimum and lands near 2.
+    Raises ValueError for a gain outside the mask or one that violates the decay constraint.
+    """
+    t0 = time.perf_counter()
+    work, mask = _prepare(plant, mask, decay_rate)
+    K0 = np.asarray(K0, dtype=float)
+    if K0.shape != mask.shape:
+        raise ValueError(f"K0 must have shape {mask.shape}, got {K0.shape}")
+    if np.any(K0[~mask] != 0):
+        raise ValueError("K0 has non-zero entries outside the mask")
+    ps = _p_step_or_fail(work, K0, plant.name, p_margin)
+    history = [{"iteration": 0, "step": "P", "gamma": ps.norm.gamma}]
+    return InitState(K0.copy(), ps.P, ps.norm.gamma, history, time.perf_counter() - t0, work,
+                     mask, decay_rate)
+
+
 def _p_step_or_fail(work: RegulatorPlant, K: np.ndarray, name: str,
                     margin: float = 1e-2) -> PStep:
     Acl = work.A + work.B2 @ K
