@@ -10,7 +10,7 @@ from softarm.reference import section
 
 
 def test_reproduce_writes_figures_and_flat_records(tmp_path, capsys):
-    assert exp.main(["--out", str(tmp_path), "--json"]) == 0
+    assert exp.main(["--out", str(tmp_path), "--json", "--draws", "2"]) == 0
     records = json.loads(capsys.readouterr().out)
     for name in ("fig_2_7_workspace.png", "fig_2_9_simulation.png", "fig_2_11_payload.png"):
         assert (tmp_path / name).stat().st_size > 10_000
@@ -38,3 +38,16 @@ def test_reproduce_writes_figures_and_flat_records(tmp_path, capsys):
     lmi = [r for r in records if r["table"] == "hinf_lmi"]
     assert len(lmi) == 2 and all(r["certified_below_lmi_bound"] for r in lmi)
     assert all(r["closed_loop_stable"] for r in t22)
+    rob = [r for r in records if r["table"] == "robustness"]
+    assert {r["perturbation"] for r in rob} == {"nominal", "slow_poles_10pct",
+                                                "slow_poles_20pct", "all_poles_x0.8",
+                                                "b_20pct", "identified"}
+    for r in rob:
+        assert {"study", "perturbation", "draws", "nmae_median_percent",
+                "nmae_p90_percent"} <= set(r) and r["study"] == "robustness"
+        assert r["nmae_p90_percent"] >= r["nmae_median_percent"]
+    # nominal against nominal, the robustness row equals the Table 2.2 row of that controller
+    nom = {r["controller"]: r for r in rob if r["perturbation"] == "nominal"}
+    t22_nd = {r["controller"]: r for r in t22 if r["noise_and_disturbance"]}
+    for c in ("hinf_printed", "servo_noise_model_ours"):
+        assert abs(nom[c]["nmae_median_percent"] - t22_nd[c]["xy_nmae_percent"]) < 1e-9

@@ -370,8 +370,9 @@ def _print_table(title: str, rows: list[dict], keys: list[str]) -> None:
         print("  ".join(_fmt(r.get(k, "")).ljust(w) for k, w in zip(keys, widths, strict=True)))
 
 
-def run(out: Path) -> list[dict]:
-    """Compute every table and figure; returns the JSON records."""
+def run(out: Path, draws: int = 20) -> list[dict]:
+    """Compute every table and figure; returns the JSON records (``draws`` per family of the
+    robustness study; 0 skips it)."""
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     model = printed_model_25mm()
@@ -391,6 +392,10 @@ def run(out: Path) -> list[dict]:
     records += _other_paths_rows(model)
     rows24, traces = _payload_rows()
     records += rows24
+    if draws > 0:
+        from softarm.manipulator.robustness import study
+
+        records += study(model, draws=draws)
     figs = [_fig_workspace(out), _fig_simulation(out, ident, runs), _fig_payload(out, traces)]
     records.append({"table": "run", "figures": ", ".join(str(f) for f in figs),
                     "wall_time_s": time.perf_counter() - t0})
@@ -403,8 +408,10 @@ def main(argv: list[str]) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="out/manipulator", help="output folder (figures, JSON)")
     ap.add_argument("--json", action="store_true", help="print the records as JSON")
+    ap.add_argument("--draws", type=int, default=20,
+                    help="draws per perturbation family in the robustness study (0: skip)")
     args = ap.parse_args(argv)
-    records = run(Path(args.out))
+    records = run(Path(args.out), draws=args.draws)
     if args.json:
         print(json.dumps(records, indent=1))
         return 0
@@ -440,6 +447,12 @@ def main(argv: list[str]) -> int:
     _print_table("Table 2.4 payload displacement after five gait cycles", by("2.4"),
                  ["trajectory", "payload_plus_load_g", "gait_cycle_s", "controller", "dx_mm",
                   "published_dx_mm", "no_slip_dx_mm"])
+    if by("robustness"):
+        _print_table("Robustness: xy NMAE (ellipse, noise and disturbance) over draws; the "
+                     "published H-inf value is nominal against nominal", by("robustness"),
+                     ["perturbation", "controller", "draws", "nmae_median_percent",
+                      "nmae_p90_percent", "unstable_draws", "error_gain_ref_freq_median",
+                      "published_hinf_xy_nmae_percent"])
     run_row = by("run")[0]
     print(f"\nfigures: {run_row['figures']}\nwall time {run_row['wall_time_s']:.1f} s; "
           f"records in {Path(args.out) / 'results.json'}")
