@@ -51,3 +51,7 @@ def test_reproduce_writes_figures_and_flat_records(tmp_path, capsys):
     t22_nd = {r["controller"]: r for r in t22 if r["noise_and_disturbance"]}
     for c in ("hinf_printed", "servo_noise_model_ours"):
         assert abs(nom[c]["nmae_median_percent"] - t22_nd[c]["xy_nmae_percent"]) < 1e-9
+    sampled = [r for r in records if r["table"] == "2.2_sampled"]
+    assert {(r["controller"], r["delay_samples"]) for r in sampled} >= {
+        ("hinf_printed", 1), ("servo_noise_model_ours", 1), ("servo_ours", 0)}
+    assert all(r["peak_u_counts"] <= 2048.0 for r in sampled if r["saturation_counts"] > 0)

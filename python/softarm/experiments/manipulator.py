@@ -215,6 +215,31 @@ def _payload_rows() -> tuple[list[dict], dict]:
     return rows, traces
 
 
+def _sampled_rows(model: ManipulatorModel, ctrls: list) -> list[dict]:
+    """The loop as on the rig (50 Hz sampling, one sample of delay, +-2048 counts) next to the
+    continuous loop, ellipse with noise and disturbance."""
+    from softarm.manipulator.sampled import SATURATION_COUNTS, track_sampled
+
+    rows = []
+    pub = _published_22("Hinf", True)["xy_NMAE_percent"]
+    for ctrl, label, _ in ctrls:
+        if label not in ("hinf_printed", "servo_ours", "servo_noise_model_ours"):
+            continue
+        cont = tracking.track(model, ctrl, "ellipse", noise_and_disturbance=True)
+        for delay, sat in ((0, None), (1, None), (1, SATURATION_COUNTS)):
+            res = track_sampled(model, ctrl, delay_samples=delay, saturation_counts=sat)
+            rows.append({"table": "2.2_sampled", "controller": label, "dt_s": 0.02,
+                         "delay_samples": delay,
+                         "saturation_counts": sat if sat is not None else 0.0,
+                         "xy_nmae_percent": res.xy_nmae_percent,
+                         "continuous_xy_nmae_percent": cont.xy_nmae_percent,
+                         "published_xy_nmae_percent": pub,
+                         "peak_u_counts": res.peak_u_counts,
+                         "saturated_fraction": res.saturated_fraction,
+                         "diverged": res.diverged})
+    return rows
+
+
 def _other_paths_rows(model: ManipulatorModel) -> list[dict]:
     """Table 2.3 analogue in simulation with our servo (paths, extensions, tip loads)."""
     from softarm.manipulator.model import model_9mm_borrowed
@@ -392,6 +417,7 @@ def run(out: Path, draws: int = 20) -> list[dict]:
     records += _other_paths_rows(model)
     rows24, traces = _payload_rows()
     records += rows24
+    records += _sampled_rows(model, ctrls)
     if draws > 0:
         from softarm.manipulator.robustness import study
 
@@ -447,6 +473,11 @@ def main(argv: list[str]) -> int:
     _print_table("Table 2.4 payload displacement after five gait cycles", by("2.4"),
                  ["trajectory", "payload_plus_load_g", "gait_cycle_s", "controller", "dx_mm",
                   "published_dx_mm", "no_slip_dx_mm"])
+    _print_table("Sampled loop as on the rig (50 Hz, delay in samples, saturation 0 = none)",
+                 by("2.2_sampled"),
+                 ["controller", "delay_samples", "saturation_counts", "xy_nmae_percent",
+                  "continuous_xy_nmae_percent", "published_xy_nmae_percent", "peak_u_counts",
+                  "saturated_fraction", "diverged"])
     if by("robustness"):
         _print_table("Robustness: xy NMAE (ellipse, noise and disturbance) over draws; the "
                      "published H-inf value is nominal against nominal", by("robustness"),

@@ -118,6 +118,21 @@ class TrackingResult:
     closed_loop_stable: bool
 
 
+def reference(model: ManipulatorModel, shape: str, t: np.ndarray, period_s: float,
+              ramp_s: float | None = None, phase: float = 0.0):
+    """(tip reference (T, 2) in mm, output reference r (T, 2)) of :func:`track`: the path of
+    :mod:`signals`, blended from the operating point over ``ramp_s`` (default one period)."""
+    d_mm = round(model.d_m * 1e3)
+    ref_tip = signals.reference_path(shape, t, d_mm=d_mm, period_s=period_s, phase=phase)
+    ramp = period_s if ramp_s is None else float(ramp_s)
+    if ramp > 0:
+        blend = np.clip(t / ramp, 0.0, 1.0)
+        blend = blend * blend * (3.0 - 2.0 * blend)             # smoothstep, C1 at both ends
+        start = np.array([0.0, model.rho0_mm])
+        ref_tip = start + blend[:, None] * (ref_tip - start)
+    return ref_tip, model.tip_to_output(ref_tip[:, 0], ref_tip[:, 1])
+
+
 def track(model: ManipulatorModel, ctrl: LTIController, shape: str = "ellipse",
           noise_and_disturbance: bool = False, cycles: int = 3, dt_s: float = 0.02,
           period_s: float = signals.ELLIPSE_PERIOD_S, tip_load_counts=None,
@@ -132,17 +147,9 @@ def track(model: ManipulatorModel, ctrl: LTIController, shape: str = "ellipse",
     """
     if cycles < 1:
         raise ValueError(f"cycles must be >= 1, got {cycles}")
-    d_mm = round(model.d_m * 1e3)
     n_steps = round(cycles * period_s / dt_s)
     t = np.arange(n_steps + 1) * dt_s
-    ref_tip = signals.reference_path(shape, t, d_mm=d_mm, period_s=period_s, phase=phase)
-    ramp = period_s if ramp_s is None else float(ramp_s)
-    if ramp > 0:
-        blend = np.clip(t / ramp, 0.0, 1.0)
-        blend = blend * blend * (3.0 - 2.0 * blend)             # smoothstep, C1 at both ends
-        start = np.array([0.0, model.rho0_mm])
-        ref_tip = start + blend[:, None] * (ref_tip - start)
-    r = model.tip_to_output(ref_tip[:, 0], ref_tip[:, 1])
+    ref_tip, r = reference(model, shape, t, period_s, ramp_s, phase)
     d = np.zeros_like(r)
     nz = np.zeros_like(r)
     if noise_and_disturbance:
