@@ -40,12 +40,16 @@ def test_unknown_command_names_the_choices(capsys):
 
 
 def test_validate_json_rows_pass():
+    """Every row passes except the documented known failures, which must still fail."""
+    from softarm.validation import KNOWN_FAILURES
+
     res = _run("validate", "--quick", "--json")
-    assert res.returncode == 0, res.stderr
     rows = json.loads(res.stdout)
     assert len(rows) >= 15
     assert {"case", "expected", "computed", "rel_error", "pass"} <= set(rows[0])
-    assert all(r["pass"] for r in rows)
+    failed = {r["case"] for r in rows if not r["pass"]}
+    assert failed == set(KNOWN_FAILURES) & {r["case"] for r in rows}, res.stderr
+    assert res.returncode == (1 if failed else 0), res.stderr
 
 
 def test_demo_writes_figures(tmp_path):

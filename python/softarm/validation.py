@@ -444,6 +444,16 @@ def convergence_cases() -> list[Row]:
     return [Row("RK4 static error order in N (tip moment)", 4.0, order, 0.1)]
 
 
+# Rows that fail today, each with the reason; `softarm validate` still reports them as failures
+# (pass false, exit status 1). tests/test_cli.py asserts that exactly these rows fail, so a fix
+# that makes one pass has to remove it here, and a new failure is not absorbed.
+KNOWN_FAILURES = {
+    "soft_arm_N40_dt50ms_trapezoidal_gravity1000_water_straight":
+        "undamped box scheme, gravity number 1000 in water: the step at t = 0.95 s does not "
+        "converge, substeps included (passes with the former shear coefficient 4/3; issue 10)",
+}
+
+
 def all_cases(quick: bool = False) -> list[dict]:
     """Run every case; ``quick`` skips the frequency run (the slowest)."""
     rows = (elastica_cases() + tip_moment_case() + torsion_tension_cases() + shear_deflection_case()

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-
-from softarm.cli_args import parser
 import json
 import sys
 
 from softarm import validation
+from softarm.cli_args import parser
 
 
 def main(argv: list[str]) -> int:
@@ -28,4 +27,8 @@ def main(argv: list[str]) -> int:
     failed = [r["case"] for r in rows if not r["pass"]]
     if failed:
         print(f"{len(failed)} case(s) failed: {', '.join(failed)}", file=sys.stderr)
+        for name in failed:
+            if name in validation.KNOWN_FAILURES:
+                print(f"  known failure {name}: {validation.KNOWN_FAILURES[name]}",
+                      file=sys.stderr)
     return 1 if failed else 0
