@@ -224,10 +224,6 @@ class RunResult:
         measurements, commands and references with at most 21 entries per sample, up to
         ``max_panels``; ``names`` picks them as "group/name" (e.g. "measurements/tip_pose").
         Saves to ``path`` when given; returns the matplotlib Figure."""
-        import matplotlib
-
-        if path is not None:
-            matplotlib.use("Agg", force=False)
         import matplotlib.pyplot as plt
 
         if names is None:

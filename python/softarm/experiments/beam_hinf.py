@@ -88,9 +88,7 @@ def validation_records(N: int, out: str | None):
                      "pass": bool(abs(e5 / pub - 1) < 0.1) if bc == "printed" else None})
         panels.append((bc, kind, t, ex, X[:, :N], err))
     if out:
-        import matplotlib
 
-        matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
         fig, axes = plt.subplots(2, 3, figsize=(13, 7), constrained_layout=True)
@@ -111,9 +109,7 @@ def validation_records(N: int, out: str | None):
 
 
 def _plot_result(res, met, path: str, title: str) -> None:
-    import matplotlib
 
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.2), constrained_layout=True)

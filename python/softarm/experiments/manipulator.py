@@ -262,9 +262,7 @@ def _other_paths_rows(model: ManipulatorModel) -> list[dict]:
 # ----------------------------------------------------------------------------- figures
 
 def _fig_workspace(out: Path) -> Path:
-    import matplotlib
 
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
@@ -291,9 +289,7 @@ def _fig_workspace(out: Path) -> Path:
 
 
 def _fig_simulation(out: Path, ident: dict, runs: dict) -> Path:
-    import matplotlib
 
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(3, 2, figsize=(11, 11))
@@ -350,9 +346,7 @@ def _fig_simulation(out: Path, ident: dict, runs: dict) -> Path:
 
 
 def _fig_payload(out: Path, traces: dict) -> Path:
-    import matplotlib
 
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))

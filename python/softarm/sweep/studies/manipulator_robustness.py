@@ -85,9 +85,7 @@ def run_task(controller: str, slow_pole_scale: float = 1.0, pole_scale: float = 
 def figure(rows: list[dict], path: str) -> None:
     """Distribution of the tip NMAE per controller over the perturbed plants (log scale), with
     the published H-inf value of Table 2.2 (noise and disturbance) as a line."""
-    import matplotlib
 
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from softarm.reference import section

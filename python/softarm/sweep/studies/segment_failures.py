@@ -92,9 +92,7 @@ def _divergence_time(exc: Exception) -> float | None:
 def figure(rows: list[dict], path: str) -> None:
     """Per arm: NRMSE against the position of one failed segment, the pair map for two failed
     segments, and the spread over every pattern for 0, 1, 2 and 4 failures (log scale)."""
-    import matplotlib
 
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     ok = [r for r in rows if r.get("status") == "ok"]
