@@ -8,7 +8,12 @@ plane:
 - phi = atan2(y, x)                                                             (E9)
 - L = theta / kappa with theta = 2 atan2(r, z), the arc's bending angle         (3.37, E9: the
   printed arctan(x/z) / kappa is half of it; atan2 keeps bends beyond 90 degrees)
-- u = kappa (-sin phi, cos phi, 0), v_z = L / L0                                (3.38)
+- v_z = L / L0, u = kappa v_z (-sin phi, cos phi, 0) = (theta / L0) (-sin phi, cos phi, 0)  (3.38)
+
+(3.38) sets u = kappa, which holds for an inextensible segment only: the rod model's u is the
+rotation per unit *undeformed* arc length s (R_s = R u^), so a segment stretched to L = v_z L0
+and bent by theta has u = theta / L0 = kappa v_z. Without the factor a bend that also extends
+the segment (every one-sided pressurization does, by 5-16 % here) would be misread by v_z.
 
 Sign of u: the rod model's p_s = R v, R_s = R u^ (Section 3.1.1) makes a bend towards +x a
 positive u_y and a bend towards +y a negative u_x (the tangent turns as R (u x e3)). (3.38)'s
@@ -16,8 +21,8 @@ positive u_y and a bend towards +y a negative u_x (the tangent turns as R (u x e
 measured u is the same quantity the Cosserat model and the references use.
 
 Every formula is written without a 0/0 at the straight arm: with h = theta / 2,
-kappa = 2 sin(h) / d, L = d h / sin(h), u_x = -2 y / d^2, u_y = 2 x / d^2 (sin(h) / h is
-numpy's sinc, exact at 0). Arrays: positions (..., 3) [m], rotations (..., 3, 3); every function
+kappa = 2 sin(h) / d, L = d h / sin(h) (sin(h) / h is numpy's sinc, exact at 0), and
+u = (2 h / L0) (-sin phi, cos phi) vanishes smoothly with h (phi is set to 0 at r = 0). Arrays: positions (..., 3) [m], rotations (..., 3, 3); every function
 broadcasts over leading axes.
 """
 
@@ -86,7 +91,7 @@ def arc_from_tip_position(tip) -> ArcParameters:
 
 
 def strains_from_arc(arc: ArcParameters, rest_length) -> np.ndarray:
-    """(u_x, u_y, v_z) of the arc (3.38): u = kappa (-sin phi, cos phi, 0), v_z = L / L0.
+    """(u_x, u_y, v_z) of the arc (3.38): v_z = L / L0, u = kappa v_z (-sin phi, cos phi, 0).
 
     Parameters
     ----------
@@ -102,9 +107,11 @@ def strains_from_arc(arc: ArcParameters, rest_length) -> np.ndarray:
     L0 = np.asarray(rest_length, dtype=float)
     if not np.all(np.isfinite(L0)) or np.any(L0 <= 0):
         raise ValueError(f"rest_length must be positive [m], got {rest_length!r}")
-    ux = -arc.kappa * np.sin(arc.phi)
-    uy = arc.kappa * np.cos(arc.phi)
-    return np.stack(np.broadcast_arrays(ux, uy, arc.length / L0), axis=-1)
+    vz = arc.length / L0
+    bend = arc.theta / L0                  # = kappa v_z: rotation per undeformed length
+    ux = -bend * np.sin(arc.phi)
+    uy = bend * np.cos(arc.phi)
+    return np.stack(np.broadcast_arrays(ux, uy, vz), axis=-1)
 
 
 def tip_pose_from_arc(kappa, phi, length) -> tuple[np.ndarray, np.ndarray]:

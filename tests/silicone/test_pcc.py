@@ -24,9 +24,10 @@ def test_exact_arcs_any_plane(kappa, phi, L):
     assert np.cos(arc.phi) == pytest.approx(np.cos(phi), abs=1e-12)
     assert np.sin(arc.phi) == pytest.approx(np.sin(phi), abs=1e-12)
     ux, uy, vz = pcc.strains_from_arc(arc, 0.185)
-    # rod-model sign: a bend towards +x is +u_y, towards +y is -u_x
-    assert ux == pytest.approx(-kappa * np.sin(phi), abs=1e-10)
-    assert uy == pytest.approx(kappa * np.cos(phi), abs=1e-10)
+    # rod-model sign: a bend towards +x is +u_y, towards +y is -u_x; u per undeformed length
+    stretch = L / 0.185
+    assert ux == pytest.approx(-kappa * stretch * np.sin(phi), abs=1e-10)
+    assert uy == pytest.approx(kappa * stretch * np.cos(phi), abs=1e-10)
     assert vz == pytest.approx(L / 0.185, rel=1e-12)
 
 
@@ -108,6 +109,24 @@ def test_cosserat_rod_under_tip_moment_is_the_arc(tmp_path):
     np.testing.assert_allclose(u[:, :2], np.tile(kappa * axis[:2], (2, 1)), rtol=1e-6, atol=1e-9)
     # the rod's own curvature has the same sign convention
     np.testing.assert_allclose(sim.u[mid], [kappa * axis[0], kappa * axis[1], 0], atol=1e-5)
+
+
+def test_stretched_bend_matches_rod_curvature():
+    """A bent and stretched rod: PCC's u equals the rod model's u (per undeformed length)."""
+    from softarm.rod import Rod
+    from softarm.simulator import Simulator
+
+    rod = Rod(length=0.185, N=20, E=0.28e6, G=0.1e6, density=792.8, radius=0.0265)
+    sim = Simulator(rod, dt=0.01)
+    EI = 0.28e6 * np.pi * 0.0265**4 / 4
+    sim.tip_moment = [0.0, 2.0 * EI, 0.0]   # a pure moment: an arc of u_y = 2 1/m, unstretched
+    sim.solve_static()
+    u, arc = pcc.segment_strains_from_poses(sim.p[0], sim.R[0], sim.p[[-1]], sim.R[[-1]], 0.185)
+    np.testing.assert_allclose(u[0], [0.0, sim.u[10][1], 1.0], atol=1e-6)
+    # an arc of the same bending angle stretched by 15 %: u stays theta / L0, kappa drops
+    p, R = pcc.tip_pose_from_arc(2.0 / 1.15, 0.0, 0.185 * 1.15)
+    u2, arc2 = pcc.segment_strains_from_poses(np.zeros(3), np.eye(3), p[None], R[None], 0.185)
+    np.testing.assert_allclose(u2[0], [0.0, 2.0, 1.15], rtol=1e-12, atol=1e-14)
 
 
 def test_bad_input():
