@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Allocation", "allocate", "wrench_matrix", "dissertation_3_42"]
+__all__ = ["Allocation", "PressureAllocator", "allocate", "wrench_matrix", "dissertation_3_42"]
 
 
 def wrench_matrix(chambers) -> np.ndarray:
@@ -56,6 +56,66 @@ class Allocation:
     moment_scale: float
 
 
+class PressureAllocator:
+    """The pressure mapping of one segment's chambers, with the maps factorized once.
+
+    Parameters
+    ----------
+    chambers : softarm.actuators.PneumaticChambers
+    pressure_range : (float, float), optional
+        [p_min, p_max] [Pa]; default the chambers' own range.
+    """
+
+    def __init__(self, chambers, pressure_range=None):
+        self.chambers = chambers
+        lo, hi = chambers.pressure_range if pressure_range is None else pressure_range
+        if not lo < hi:
+            raise ValueError(f"pressure_range must have p_min < p_max [Pa], got ({lo}, {hi})")
+        self.range = (float(lo), float(hi))
+        self.B = wrench_matrix(chambers)
+        if np.linalg.matrix_rank(self.B) < 3:
+            raise ValueError(f"actuator {chambers.name!r}: the chambers cannot produce an axial "
+                             "force and both bending moments")
+        self.B_pinv = np.linalg.pinv(self.B)               # the exact inverse (E8), (3.42)
+        self.axial = self.B_pinv[:, 0]                       # pressures of a unit axial force
+        if np.any(self.axial <= 0):
+            raise ValueError(f"actuator {chambers.name!r}: an axial force needs a pressure drop "
+                             "in some chamber; the allocation needs every chamber to push")
+
+    def __call__(self, force_z: float, moment_x: float, moment_y: float) -> Allocation:
+        """Pressures for the desired local wrench (F_z [N], M_x, M_y [N m]); see :func:`allocate`."""
+        w = np.array([force_z, moment_x, moment_y], dtype=float)
+        if not np.all(np.isfinite(w)):
+            raise ValueError(f"allocate: force_z, moment_x, moment_y must be finite, got {w}")
+        lo, hi = self.range
+        p_exact = self.B_pinv @ w
+        if p_exact.min() >= lo and p_exact.max() <= hi:
+            return Allocation(p_exact, w, w, p_exact, False, 0.0, 1.0)
+        axial = self.axial
+        bend = self.B_pinv[:, 1:] @ w[1:]                  # the moment part at zero axial force
+        # p(c, s) = c * axial + s * bend: the axial force c is free, the moment scale s in
+        # [0, 1]; take the largest s for which some c puts every chamber in range, then the c
+        # closest to the requested axial force. Chamber i: lo <= c a_i + s b_i <= hi, a_i > 0.
+
+        def c_interval(s: float) -> tuple[float, float]:
+            return float(np.max((lo - s * bend) / axial)), float(np.min((hi - s * bend) / axial))
+
+        s = 1.0
+        c_lo, c_hi = c_interval(s)
+        if c_lo > c_hi:  # bisection on s: the feasible interval of c shrinks linearly with s
+            a, b = 0.0, 1.0
+            for _ in range(60):
+                mid = 0.5 * (a + b)
+                l_, h_ = c_interval(mid)
+                a, b = (mid, b) if l_ <= h_ else (a, mid)
+            s = a
+            c_lo, c_hi = c_interval(s)
+        c = float(np.clip(w[0], c_lo, c_hi))
+        p = np.clip(c * axial + s * bend, lo, hi)  # the clip only removes round-off here
+        achieved = self.B @ p
+        return Allocation(p, achieved, w, p_exact, True, float(achieved[0] - w[0]), s)
+
+
 def allocate(chambers, force_z: float, moment_x: float, moment_y: float,
              pressure_range=None) -> Allocation:
     """Pressures (k,) [Pa] for the desired local wrench (F_z [N], M_x, M_y [N m]) of a segment.
@@ -69,46 +129,10 @@ def allocate(chambers, force_z: float, moment_x: float, moment_y: float,
         convention of ``PneumaticChambers.wrench``).
     pressure_range : (float, float), optional
         [p_min, p_max] [Pa]; default the chambers' own range.
+
+    In a loop, build a :class:`PressureAllocator` once instead (same result, maps factorized).
     """
-    w = np.array([force_z, moment_x, moment_y], dtype=float)
-    if not np.all(np.isfinite(w)):
-        raise ValueError(f"allocate: force_z, moment_x, moment_y must be finite, got {w}")
-    lo, hi = chambers.pressure_range if pressure_range is None else pressure_range
-    if not lo < hi:
-        raise ValueError(f"pressure_range must have p_min < p_max [Pa], got ({lo}, {hi})")
-    p_exact = chambers.inverse_wrench(*w)          # the exact inverse (E8), (3.42)
-    inside = np.all(p_exact >= lo) and np.all(p_exact <= hi)
-    if inside:
-        return Allocation(p_exact, w, w, p_exact, False, 0.0, 1.0)
-    B = wrench_matrix(chambers)
-    axial = chambers.inverse_wrench(1.0, 0.0, 0.0)     # pressures of a unit axial force
-    bend = chambers.inverse_wrench(0.0, w[1], w[2])    # the moment part at zero axial force
-    # p(c, s) = c * axial + s * bend: the axial force c is free, the moment scale s in [0, 1];
-    # take the largest s for which some c puts every chamber in range, then the c closest to
-    # the requested axial force. Each chamber i gives lo <= c a_i + s b_i <= hi, a_i > 0.
-    if np.any(axial <= 0):
-        raise ValueError(f"actuator {chambers.name!r}: an axial force needs a pressure drop in "
-                         "some chamber; allocate() needs every chamber to push (a_i > 0)")
-
-    def c_interval(s: float) -> tuple[float, float]:
-        return (float(np.max((lo - s * bend) / axial)), float(np.min((hi - s * bend) / axial)))
-
-    s = 1.0
-    c_lo, c_hi = c_interval(s)
-    if c_lo > c_hi:  # bisection on s: the feasible c interval shrinks linearly in s
-        a, b = 0.0, 1.0
-        if c_interval(0.0)[0] > c_interval(0.0)[1]:
-            raise ValueError(f"pressure_range ({lo}, {hi}) admits no common axial pressure")
-        for _ in range(60):
-            mid = 0.5 * (a + b)
-            l_, h_ = c_interval(mid)
-            a, b = (mid, b) if l_ <= h_ else (a, mid)
-        s = a
-        c_lo, c_hi = c_interval(s)
-    c = float(np.clip(w[0], c_lo, c_hi))
-    p = np.clip(c * axial + s * bend, lo, hi)  # clip only removes round-off here
-    achieved = B @ p
-    return Allocation(p, achieved, w, p_exact, True, float(achieved[0] - w[0]), s)
+    return PressureAllocator(chambers, pressure_range)(force_z, moment_x, moment_y)
 
 
 def dissertation_3_42(P_x: float, P_y: float, P_z: float) -> np.ndarray:

@@ -45,7 +45,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from softarm import pcc
-from softarm.arms.pressure_mapping import allocate
+from softarm.arms.pressure_mapping import PressureAllocator
 from softarm.reference import section
 
 __all__ = ["SegmentTrackingController", "quaternions_xyzw_to_matrices"]
@@ -107,8 +107,9 @@ class SegmentTrackingController:
     def __init__(self, rod, chambers, *, rate_hz: float, environment=None, mocap: str = "mocap",
                  gains: Mapping[str, float] | None = None, observer_time_s: float | None = 1.0,
                  model_dt: float | None = None, pressure_key: str | None = None,
-                 gain_damping_time_s: float = 12.5, model_correction_gain: float = 0.5):
-        from softarm.plant import Environment, SimulatedArm, TipPoses
+                 gain_damping_time_s: float = 12.5, model_correction_gain: float = 0.5,
+                 error_from: str = "model"):
+        from softarm.plant import Environment, SimulatedArm
 
         if not (np.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz must be a positive rate [Hz], got {rate_hz}")
@@ -122,6 +123,7 @@ class SegmentTrackingController:
         g.update(gains or {})
         self.gains = {k: float(g[k]) for k in ("v1", "v2", "p1", "p2")}
         self.n_segments = len(self.chambers)
+        self.allocators = [PressureAllocator(c) for c in self.chambers]
         spans = np.array([c.span for c in self.chambers])
         self.segment_length = spans[:, 1] - spans[:, 0]
         N, L = rod.N, rod.length
@@ -146,6 +148,9 @@ class SegmentTrackingController:
         if not 0.0 <= model_correction_gain <= 1.0:
             raise ValueError(f"model_correction_gain must be in [0, 1], got {model_correction_gain}")
         self.model_correction_gain = float(model_correction_gain)
+        if error_from not in ("arm", "model"):
+            raise ValueError(f"error_from must be 'arm' or 'model', got {error_from!r}")
+        self.error_from = error_from
         self.K_v = np.array([gv["v2"], gv["v2"], gv["v1"]]) * self.gain_damping_time_s * self.K
         T = self.period
         self.c0, self.c1, self.c2 = 1.5 / T, -2.0 / T, 0.5 / T             # BDF2 (3.3)
@@ -153,9 +158,9 @@ class SegmentTrackingController:
         self._g = np.asarray(env.gravity, dtype=float)
         self._weight_per_length = (rod.density - env.fluid_density) * rod.area()   # [kg/m]
         self._tip_weight = env.tip_mass * self._g
-        self.model = SimulatedArm(rod, self.chambers, env,
-                                  sensors=[TipPoses(spans[:, 1], name="mocap")],
-                                  dt=model_dt or T, out_of_range="clip")
+        self.model = SimulatedArm(rod, self.chambers, env, sensors=[], dt=model_dt or T,
+                                  out_of_range="clip")
+        self._tip_nodes = np.array([j[-1] for j in self.nodes])
         self.log: list[dict] = []
         self.reset()
 
@@ -166,8 +171,8 @@ class SegmentTrackingController:
         self._t_model = 0.0
         self.log = []
 
-    def _measure_q(self, measurement, key: str | None = None) -> np.ndarray:
-        y = np.asarray(measurement[key or self.mocap], dtype=float)
+    def _measure_q(self, measurement) -> np.ndarray:
+        y = np.asarray(measurement[self.mocap], dtype=float)
         if y.shape != (self.n_segments, 7):
             raise ValueError(f"measurement {self.mocap!r} must have shape (S, 7) = "
                              f"({self.n_segments}, 7), got {y.shape}")
@@ -209,6 +214,15 @@ class SegmentTrackingController:
             res[i] = np.sqrt(w @ (wj - out[i]) ** 2)
         return out, res
 
+    def _model_q(self) -> np.ndarray:
+        """The model's PCC configuration, read from its segment-tip frames as the mocap reads
+        the arm's, (S, 3)."""
+        sim = self.model.simulator
+        p, R = sim.p[self._tip_nodes], sim.R[self._tip_nodes]
+        q, _ = pcc.segment_strains_from_poses(self.rod.base_position, self.rod.base_rotation,
+                                              p, R, self.segment_length)
+        return q
+
     def _model_mean_strains(self) -> np.ndarray:
         """Segment means (trapezoidal) of the model's (u_x, u_y, v_z), (S, 3). A span's last
         node carries the next segment's strain (the elastic wrench jumps there), so its value
@@ -238,11 +252,12 @@ class SegmentTrackingController:
         self.rest_stretch = q_m[:, 2].copy()        # L_rest / L_0 per segment (calibration)
         self._q_hist = [q_m.copy(), q_m.copy()]      # q_m(t - T), q_m(t - 2T)
         self._pressures = [c.rest_input() for c in self.chambers]
+        self._model_pressures = [c.rest_input() for c in self.chambers]
         self._e_prev = np.zeros_like(q_m)
         self._pred_prev = None
         self._q_d_prev = None
         self._c = np.zeros_like(q_m)
-        q_model = self._measure_q(self.model.measure(), "mocap")
+        q_model = self._model_q()
         self._qm_hist = [q_model.copy(), q_model.copy()]
         # the static mismatch between arm and model, as the disturbance estimate's start
         self._d = self.K * (q_m - q_model)
@@ -255,81 +270,89 @@ class SegmentTrackingController:
 
     # ----- the law ----------------------------------------------------------------------------
     def __call__(self, t: float, measurement, reference) -> dict[str, np.ndarray]:
-        q_m = self._measure_q(measurement)
+        q_m = self._measure_q(measurement)                 # PCC of the arm (line 6)
         if not self._started:
             self._start(t, q_m)
         c0, c1, c2, T = self.c0, self.c1, self.c2, self.period
         q1, q2 = self._q_hist
         q_t = c0 * q_m + c1 * q1 + c2 * q2                 # history terms from the arm (line 6)
         loads, residual = self._model_loads()              # Cosserat estimate (lines 3-5)
-        # what the segment law's picture misses, from the model itself: the PCC reading of its
-        # (non-uniform) arc minus the segment mean of its strains, the q the reduction sets;
+        # what the segment picture misses, from the model itself: the PCC reading of its
+        # (non-uniform) arc minus the segment mean of its strains, which the reduction sets;
         # geometric only (no rates, no inertia), exact when the model is the arm
-        q_mod = self._measure_q(self.model.measure(), "mocap")
+        q_mod = self._model_q()
         qm1, qm2 = self._qm_hist
         q_mod_t = c0 * q_mod + c1 * qm1 + c2 * qm2
         d_model = self.K * (q_mod - self._model_mean_strains())
-        # the model's own one-step miss, q_model(t) - q^d commanded for t, integrated (gain
-        # model_correction_gain per step) where the chambers could produce the wrench: the
-        # slowly closing loop would otherwise integrate the small defects of the segment
-        # picture (load prediction, rates of the PCC correction) into a lag
+        # the model's own one-step miss q_model(t) - q^d(t), integrated (gain
+        # model_correction_gain per step) where its chambers produced the wrench: the slowly
+        # closing loop would otherwise integrate the small defects of the segment picture
+        # (load prediction, rates of the PCC correction) into a lag
         if self._q_d_prev is not None:
             miss = self.K * (q_mod - self._q_d_prev) * self._achieved_prev
             self._c = self._c + self.model_correction_gain * miss
-        # and what the model misses about the arm: low-passed arm-minus-model wrench
+        # what the model misses about the arm: arm and model obey
+        # K q + B q_t = W_applied + loads + delta; delta_arm - delta_model, low-passed
         if self.observer_time_s is not None:
-            d_now = self.K * (q_m - q_mod) + self.B * (q_t - q_mod_t)
+            W_arm = self._applied_wrench(self._measured_pressures(measurement))
+            W_mod = self._applied_wrench(self._model_pressures)
+            d_now = self.K * (q_m - q_mod) - (W_arm - W_mod)
             a = T / (self.observer_time_s + T)
             self._d = self._d + a * (d_now - self._d)
-        self._qm_hist = [q_mod, qm1]
         # reference of the next sample, in rod units (v_z relative to the calibrated rest length)
         r = reference
-        q_ref = np.asarray(r.q, dtype=float).copy()
-        q_ref_t = np.asarray(r.q_t, dtype=float).copy()
+        q_ref = np.array(r.q, dtype=float)
+        q_ref_t = np.array(r.q_t, dtype=float)
         q_ref_tt = np.asarray(r.q_tt, dtype=float)
         q_next = q_ref + T * q_ref_t + 0.5 * T * T * q_ref_tt
-        q_next_t = q_ref_t + T * q_ref_tt
         q_next[:, 2] *= self.rest_stretch
-        q_next_t[:, 2] *= self.rest_stretch
         q_ref[:, 2] *= self.rest_stretch
         # (3.17) discretized with BDF2: K_v (c0 e' + c1 e + c2 e_prev) + K_p e' = 0, e = q_ref - q
-        e0 = q_ref - q_m
+        e0 = q_ref - (q_m if self.error_from == "arm" else q_mod)
         e1 = self._e_prev
         e_next = -(self.K_v * (c1 * e0 + c2 * e1)) / (self.K_v * c0 + self.K_p)
         q_d = q_next - e_next
-        q_d_t = c0 * q_d + c1 * q_m + c2 * q1
-        W_d = self.K * (q_d - self._q_star()) + self.B * q_d_t          # (3.8) at q^d
-        # the step's loads are those at t + T: linear prediction from the last two samples (with
-        # the loads of t a slowly closing loop (pole 2 rad/s) integrates the one-step lag of
-        # the gravity moment into an error 30 x larger: measured 0.6 % -> 0.0x % NRMSE)
+        # (3.8) at q^d: the wrench that takes the model there from its own history
+        W_d_mod = self.K * (q_d - self._q_star()) + self.B * (c0 * q_d + c1 * q_mod + c2 * qm1)
+        # the step's loads are those at t + T: linear prediction from the last two samples
+        # (with the loads of t, the slowly closing loop (pole 2 rad/s) integrates the one-step
+        # lag of the gravity moment into an error about 30 x larger)
         pred = loads + d_model
         if self._pred_prev is not None:
             pred, self._pred_prev = 2 * pred - self._pred_prev, pred
         else:
             self._pred_prev = pred
-        W_ch = W_d - pred - self._d - self._c                           # least-squares reduction
-        cmds, sat, pressures = {}, [], []
+        # least-squares reduction: the model gets the wrench of the commanded configuration,
+        # the arm that wrench corrected by what the model misses about it
+        W_model = W_d_mod - pred - self._c
+        W_arm = W_model - self._d
+        cmds, sat, pressures, model_p = {}, [], [], []
         achieved = np.ones((self.n_segments, 3))
         for i, c in enumerate(self.chambers):
-            al = allocate(c, force_z=W_ch[i, 2], moment_x=W_ch[i, 0], moment_y=W_ch[i, 1])
+            al = self.allocators[i](W_arm[i, 2], W_arm[i, 0], W_arm[i, 1])   # E8, (3.42), clipped
             cmds[c.name] = al.pressures
             pressures.append(al.pressures)
             sat.append(al.saturated)
-            if al.moment_scale < 1.0:
+            am = self.allocators[i](W_model[i, 2], W_model[i, 0], W_model[i, 1])
+            model_p.append(am.pressures)
+            if am.moment_scale < 1.0:
                 achieved[i, :2] = 0.0
-            if abs(al.axial_shift_n) > 1e-9 * max(1.0, abs(W_ch[i, 2])):
+            if abs(am.axial_shift_n) > 1e-9 * max(1.0, abs(W_model[i, 2])):
                 achieved[i, 2] = 0.0
         self._achieved_prev = achieved
         self._q_d_prev = q_d
         self._pressures = pressures
+        self._model_pressures = model_p
         self._e_prev = e0
         self._q_hist = [q_m.copy(), q1]
-        # advance the model in step with the loop, with the pressures the arm will see
-        self.model.apply({c.name: p for c, p in zip(self.chambers, pressures)})
+        self._qm_hist = [q_mod, qm1]
+        # the model runs in step with the loop, at the configuration the law commands
+        self.model.apply({c.name: p for c, p in zip(self.chambers, model_p)})
         self._t_model = t + T
         self.model.advance(self._t_model)
-        self.log.append({"t": t, "q": q_m, "q_ref": q_ref, "q_d": q_d, "saturated": np.array(sat),
-                         "reduction_residual": residual, "disturbance": self._d.copy()})
+        self.log.append({"t": t, "q": q_m, "q_ref": q_ref, "q_d": q_d, "q_model": q_mod,
+                         "saturated": np.array(sat), "reduction_residual": residual,
+                         "disturbance": self._d.copy()})
         return cmds
 
     def _measured_pressures(self, measurement) -> list[np.ndarray]:
