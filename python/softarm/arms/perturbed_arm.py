@@ -1,21 +1,18 @@
-"""A silicone arm that differs from the controller's model, on a virtual clock.
+"""The silicone arm as the twin serves it: an arm that differs from the controller's model.
 
-For the robustness study of Section 3.3's controller (many draws, faster than real time) the
-plant is a :class:`softarm.plant.SimulatedArm` of a perturbed arm behind the imperfections of
-the rig, each drawn from the ranges of issue 12:
+Issue 12's plant differences, drawn per run (:meth:`Mismatch.draw`):
 
-- material and mass: E x (1 + U(-15 %, 15 %)), density x (1 + U(-10 %, 10 %));
-- regulators: first-order lag tau_r dp/dt = p_d - p, tau_r ~ U(0.1, 0.3) s, integrated exactly
-  over each plant step (a 0-300 kPa regulator, commands clipped to its range);
-- motion capture: a latency ~ U(5, 10) ms (poses interpolated in time between plant steps),
-  Gaussian position noise 0.2 mm per axis, orientation noise of the same marker noise over a
-  20 mm marker cluster (0.01 rad per axis), and each rigid body's pivot 2 mm away from the
-  backbone in a random direction of its tip frame (the marker offset).
+- material and mass: E x (1 + U(-15 %, 15 %)), density x (1 + U(-10 %, 10 %)) (the arm the twin
+  simulates, :func:`hanging_arm`);
+- regulators: first-order lag tau_r ~ U(0.1, 0.3) s (the twin's regulator model, 0-300 kPa,
+  12-bit set-points, 10-bit read-back);
+- motion capture: latency ~ U(5, 10) ms, Gaussian position noise 0.2 mm (the twin's Motive);
+- marker offset: each rigid body's pivot 2 mm off the backbone in a random direction of its
+  frame (:class:`MarkerOffset`, a host-side wrapper of the plant: the rigid-body definition in
+  Motive is off, which is where a real rig's offset comes from).
 
-Measurements follow the rig's layout: ``"mocap"`` (S, 7) positions [m] and quaternions
-(x, y, z, w) of the segment tips, and ``"<actuator>.pressure"`` (4,) [Pa], the regulators'
-measured pressures. The twin (softarm.hardware) serves the same through the real protocols in
-real time; this class is its virtual-clock stand-in for studies.
+:func:`rig_config` builds the rig file of the silicone arm for :class:`softarm.hardware` (the
+same file would drive the real rig's RigArm).
 """
 
 from __future__ import annotations
@@ -27,148 +24,140 @@ import numpy as np
 from softarm.arms import silicone as S
 from softarm.plant import Environment, SimulatedArm
 
-__all__ = ["Mismatch", "PerturbedArm", "rotation_to_quaternion_xyzw"]
+__all__ = ["Mismatch", "MarkerOffset", "HangingArm", "hanging_arm", "rig_config", "rig_dict",
+           "twin_arm_from_environment"]
+
+GRAVITY = (0.0, 0.0, -9.81)
 
 
 @dataclass(frozen=True)
 class Mismatch:
-    """One draw of the plant's differences from the model (dimensionless factors, SI units)."""
+    """One draw of the plant's differences from the model (factors, seconds, metres)."""
 
     E_factor: float = 1.0
     mass_factor: float = 1.0
     regulator_lag_s: float = 0.0
     latency_s: float = 0.0
     position_noise_m: float = 0.0
-    rotation_noise_rad: float = 0.0
     marker_offset_m: float = 0.0
     seed: int = 0
 
     @classmethod
-    def draw(cls, rng: np.random.Generator, seed: int | None = None) -> Mismatch:
+    def draw(cls, rng: np.random.Generator) -> Mismatch:
         """A random draw from issue 12's ranges."""
         return cls(E_factor=1 + rng.uniform(-0.15, 0.15), mass_factor=1 + rng.uniform(-0.1, 0.1),
                    regulator_lag_s=rng.uniform(0.1, 0.3), latency_s=rng.uniform(0.005, 0.010),
-                   position_noise_m=2e-4, rotation_noise_rad=2e-4 / 0.02, marker_offset_m=2e-3,
-                   seed=int(rng.integers(2**31)) if seed is None else seed)
+                   position_noise_m=2e-4, marker_offset_m=2e-3, seed=int(rng.integers(2**31)))
 
     def as_record(self) -> dict:
         return asdict(self)
 
 
-def rotation_to_quaternion_xyzw(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions (..., 4) (x, y, z, w), w >= 0, of rotation matrices (..., 3, 3)."""
-    from scipy.spatial.transform import Rotation
+class HangingArm(SimulatedArm):
+    """A SimulatedArm whose reset() leaves it at rest in static equilibrium (hanging under its
+    weight at the held rest inputs), where a rig's run starts, instead of undeformed."""
 
-    q = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()
-    return np.where(q[..., 3:4] < 0, -q, q)
-
-
-def _small_rotation(v: np.ndarray) -> np.ndarray:
-    """Rotation matrices (k, 3, 3) of rotation vectors v (k, 3) (Rodrigues)."""
-    th = np.linalg.norm(v, axis=1)
-    out = np.empty((len(v), 3, 3))
-    for i, (w, t) in enumerate(zip(v, th)):
-        K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0.0]])
-        if t < 1e-12:
-            out[i] = np.eye(3) + K
-        else:
-            out[i] = np.eye(3) + np.sin(t) / t * K + (1 - np.cos(t)) / t**2 * K @ K
-    return out
+    def reset(self) -> None:
+        super().reset()
+        self.solve_static()
 
 
-class PerturbedArm:
-    """A Plant: the silicone arm with a :class:`Mismatch`, on a virtual clock.
+def hanging_arm(mismatch: Mismatch | None = None, dt: float = 1 / 240,
+                reading: str = S.DEFAULT_READING, N_per_segment: int = 10, sensors=None,
+                out_of_range: str = "raise") -> HangingArm:
+    """The silicone arm (perturbed by ``mismatch``: E, mass) as a plant, at rest hanging."""
+    mm = mismatch or Mismatch()
+    g = S.geometry(reading)
+    rod = S.arm_rod(reading, N_per_segment, E=g.E * mm.E_factor, density=g.density * mm.mass_factor)
+    return HangingArm(rod, S.chambers(reading), Environment(gravity=GRAVITY), sensors=sensors,
+                      dt=dt, out_of_range=out_of_range)
 
-    Parameters
-    ----------
-    mismatch : Mismatch
-    dt : float
-        Plant time step [s] (finer than the control period, so latencies and lags resolve).
-    reading : str
-        Geometry reading of Table 3.4 (softarm.arms.silicone).
-    N_per_segment : int
+
+def rig_config(mismatch: Mismatch | None = None, *, rate_hz: float = 60.0,
+               mocap_rate_hz: float = 120.0, reading: str = S.DEFAULT_READING):
+    """Rig file of the silicone arm: 8 regulators (0-300 kPa), bodies 1, 2 at the segment tips,
+    segment1 on channels 0-3, segment2 on 4-7; the twin's lag, latency and noise from
+    ``mismatch``."""
+    from softarm.hardware.runtime.rig_config import parse_rig
+
+    return parse_rig(rig_dict(mismatch, rate_hz=rate_hz, mocap_rate_hz=mocap_rate_hz,
+                              reading=reading))
+
+
+def rig_dict(mismatch: Mismatch | None = None, *, rate_hz: float = 60.0,
+             mocap_rate_hz: float = 120.0, reading: str = S.DEFAULT_READING) -> dict:
+    """The rig file of :func:`rig_config` as a dict (what a .json rig file holds)."""
+    mm = mismatch or Mismatch()
+    g = S.geometry(reading)
+    L0 = g.segment_length
+    return ({
+        "rig": {"rate_hz": rate_hz, "serial_timeout_s": 0.5, "frame_timeout_s": 2.0,
+                "max_lost_frames": 10, "watchdog_ms": 150},
+        "mocap": {"rate_hz": mocap_rate_hz, "latency_s": mm.latency_s,
+                  "noise_m": mm.position_noise_m, "dropout": 0.0, "seed": mm.seed % 2**31},
+        "regulators": {"n_channels": 8, "full_scale_pa": S.PRESSURE_RANGE_PA[1],
+                       "tau_s": max(mm.regulator_lag_s, 1e-3)},
+        "body": [{"id": i + 1, "name": f"segment{i + 1}_tip", "at_m": (i + 1) * L0}
+                 for i in range(g.n_segments)],
+        "actuator": [{"name": n, "device": "pressure", "channels": list(range(4 * i, 4 * i + 4))}
+                     for i, n in enumerate(S.chamber_names(g.n_segments))],
+    })
+
+
+#: Environment variables of :func:`twin_arm_from_environment` (``softarm twin --arm``).
+MISMATCH_ENV = "SOFTARM_SILICONE_MISMATCH"
+DT_ENV = "SOFTARM_SILICONE_DT"
+
+
+def twin_arm_from_environment() -> HangingArm:
+    """The perturbed arm for ``softarm twin --arm softarm.arms.perturbed_arm:twin_arm_from_environment``:
+    the Mismatch as JSON in $SOFTARM_SILICONE_MISMATCH, the arm's dt [s] in $SOFTARM_SILICONE_DT."""
+    import json
+    import os
+
+    mm = Mismatch(**json.loads(os.environ.get(MISMATCH_ENV, "{}")))
+    return hanging_arm(mm, dt=float(os.environ.get(DT_ENV, 1 / 240)), out_of_range="clip")
+
+
+class MarkerOffset:
+    """A Plant wrapper: the rigid bodies' pivots sit ``offset_m`` from the backbone in a random
+    (seeded) direction of each body's frame; ``tip_pose`` positions are moved accordingly.
+
+    Also times the host side of every cycle (measure + apply) in :attr:`host_s`.
     """
 
-    def __init__(self, mismatch: Mismatch, dt: float, reading: str = S.DEFAULT_READING,
-                 N_per_segment: int = 10):
-        g = S.geometry(reading)
-        self.mismatch = mm = mismatch
-        self.rod = S.arm_rod(reading, N_per_segment, E=g.E * mm.E_factor,
-                             density=g.density * mm.mass_factor)
-        self.chambers = S.chambers(reading)
-        self.arm = SimulatedArm(self.rod, self.chambers, Environment(gravity=(0.0, 0.0, -9.81)),
-                                sensors=[], dt=dt, out_of_range="clip")
-        L0 = g.segment_length
-        N = self.rod.N
-        self._tips = np.array([int(round((i + 1) * L0 / self.rod.length * N))
-                               for i in range(len(self.chambers))])
-        self._rng = np.random.default_rng(mm.seed)
-        d = self._rng.normal(size=(len(self._tips), 3))
-        self._offset = mm.marker_offset_m * d / np.linalg.norm(d, axis=1, keepdims=True)
-        self.reset()
+    def __init__(self, plant, offset_m: float, n_bodies: int, seed: int = 0, key: str = "tip_pose"):
+        import time
+
+        self.plant, self.key, self._clock = plant, key, time.perf_counter
+        d = np.random.default_rng(seed).normal(size=(n_bodies, 3))
+        self.offsets = float(offset_m) * d / np.linalg.norm(d, axis=1, keepdims=True)
+        self.host_s: list[float] = []
 
     @property
     def t(self) -> float:
-        return self.arm.t
-
-    @property
-    def dt(self) -> float:
-        return self.arm.dt
+        return self.plant.t
 
     def reset(self) -> None:
-        """At rest, hanging in static equilibrium at zero pressure (as the rig starts)."""
-        self.arm.reset()
-        self.arm.solve_static()
-        self._setpoint = {c.name: c.rest_input() for c in self.chambers}
-        self._pressure = {c.name: c.rest_input() for c in self.chambers}
-        self._history = [(self.arm.t, self._tip_frames())]
-
-    def _tip_frames(self):
-        sim = self.arm.simulator
-        return sim.p[self._tips].copy(), sim.R[self._tips].copy()
+        self.plant.reset()
 
     def apply(self, commands) -> None:
-        for c in self.chambers:
-            if c.name in commands:
-                self._setpoint[c.name] = c.saturate(commands[c.name])[0]
+        c0 = self._clock()
+        self.plant.apply(commands)
+        self.host_s[-1] += self._clock() - c0
 
     def advance(self, until: float) -> None:
-        lag = self.mismatch.regulator_lag_s
-        dt = self.dt
-        n = int(np.ceil((until - self.t) / dt - 1e-3))
-        a = np.exp(-dt / lag) if lag > 0 else 0.0
-        for _ in range(max(n, 0)):
-            # regulators: exact first-order response over the step, held as the step's input
-            for c in self.chambers:
-                p = self._setpoint[c.name] + (self._pressure[c.name] - self._setpoint[c.name]) * a
-                self._pressure[c.name] = p
-            self.arm.apply(self._pressure)
-            self.arm.advance(self.t + dt)
-            self._history.append((self.arm.t, self._tip_frames()))
-        keep = max(4, int(np.ceil(self.mismatch.latency_s / dt)) + 3)
-        del self._history[:-keep]
+        self.plant.advance(until)
 
-    def _delayed_frames(self):
-        t_seen = self.t - self.mismatch.latency_s
-        hist = self._history
-        for (t0, (p0, R0)), (t1, (p1, R1)) in zip(hist[-2::-1], hist[:0:-1]):
-            if t0 <= t_seen <= t1:
-                w = (t_seen - t0) / (t1 - t0) if t1 > t0 else 0.0
-                # positions linear in time; the rotation of the nearer sample (< half a step)
-                return (1 - w) * p0 + w * p1, (R0 if w < 0.5 else R1)
-        return hist[0][1]
+    def measure(self) -> dict:
+        c0 = self._clock()
+        y = dict(self.plant.measure())
+        pose = np.array(y[self.key], dtype=float)
+        if np.all(np.isfinite(pose)):
+            from softarm.arms.segment_tracking import quaternions_xyzw_to_matrices
 
-    def measure(self) -> dict[str, np.ndarray]:
-        mm = self.mismatch
-        p, R = self._delayed_frames()
-        p = p + np.einsum("kij,kj->ki", R, self._offset)            # marker pivot offset
-        if mm.position_noise_m > 0:
-            p = p + self._rng.normal(0.0, mm.position_noise_m, p.shape)
-        if mm.rotation_noise_rad > 0:
-            R = R @ _small_rotation(self._rng.normal(0.0, mm.rotation_noise_rad, (len(R), 3)))
-        out = {"t": np.asarray(self.t),
-               "mocap": np.hstack([p, rotation_to_quaternion_xyzw(R)])}
-        for c in self.chambers:
-            out[f"{c.name}.pressure"] = self._pressure[c.name].copy()
-        out["node_p"] = self.arm.simulator.p.copy()
-        return out
+            R = quaternions_xyzw_to_matrices(pose[:, 3:])
+            pose[:, :3] += np.einsum("kij,kj->ki", R, self.offsets)
+        y[self.key] = pose
+        self.host_s.append(self._clock() - c0)
+        return y

@@ -1,0 +1,481 @@
+"""``softarm reproduce silicone-arm``: Section 3.3, Table 3.5 and Figs. 3.18-3.20.
+
+Columns of Table 3.5, each for the three references (3.43)-(3.45), 100 s:
+
+- ``simulation``: Algorithm 5 (softarm.arms.segment_tracking) on its own ideal model: the plant
+  is the controller's nominal Cosserat arm (softarm.arms.silicone), read by ideal motion
+  capture, at the control rate (published 0.0, 0.0, 0.1, 0.1 %);
+- ``twin``: the same controller through the closed-loop twin (softarm.hardware.sim.twin: board
+  protocol on a pty, NatNet on loopback, RigArm on the host) in real time, on an arm that
+  differs from the model (one draw of softarm.arms.perturbed_arm.Mismatch per run)
+  (published experiment 8.8, 8.9, 8.4, 7.7 %).
+
+Studies: ``mismatch`` (draws of the mismatch through the twin on its virtual clock: median and
+worst NRMSE) and ``realtime`` (compute time per cycle and deadline misses of the twin runs).
+NRMSE: RMSE of the measured PCC configuration against the reference over the run, divided by
+the reference's range (softarm.metrics.nrmse_percent).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from softarm.arms import silicone as S
+from softarm.arms import silicone_references as SR
+from softarm.arms.perturbed_arm import GRAVITY, MarkerOffset, Mismatch, hanging_arm, rig_config
+from softarm.arms.segment_tracking import SegmentTrackingController
+from softarm.metrics import nrmse_percent
+
+COMPONENT = {"extension": 2, "bending_y": 1, "bending_x": 0}
+COMPONENT_NAME = ("u_x", "u_y", "v_z")
+
+
+@dataclass
+class CaseResult:
+    """One run: reference name, column, the loop's RunResult, the controller's log (arrays),
+    the scored rows, timing."""
+
+    deformation: str
+    column: str
+    result: object
+    log: dict
+    rows: list
+    rest_stretch: np.ndarray
+    timing: dict = field(default_factory=dict)
+    mismatch: Mismatch | None = None
+
+
+def controller_for(rate_hz: float, **kw) -> SegmentTrackingController:
+    """Algorithm 5 on the nominal model, reading ``tip_pose`` and the measured pressures."""
+    from softarm.plant import Environment
+
+    return SegmentTrackingController(S.arm_rod(), S.chambers(), rate_hz=rate_hz,
+                                     environment=Environment(gravity=GRAVITY), mocap="tip_pose",
+                                     pressure_key="{name}.input", **kw)
+
+
+def _scored(log: dict, rest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    q, qr = log["q"].copy(), log["q_ref"].copy()
+    q[:, :, 2] /= rest        # v_z relative to the rest length, as the reference is written
+    qr[:, :, 2] /= rest
+    return q, qr
+
+
+def score(deformation: str, column: str, log: dict, rest: np.ndarray) -> list[dict]:
+    """Table 3.5 records of one run (the published values from seed_values.json)."""
+    q, qr = _scored(log, rest)
+    out = []
+    for row in SR.table_3_5_rows():
+        if row["reference"] != deformation:
+            continue
+        seg, comp = row["segment"] - 1, COMPONENT[deformation]
+        out.append({"table": "3.5", "deformation": row["deformation"], "segment": row["segment"],
+                    "component": COMPONENT_NAME[comp], "column": column,
+                    "nrmse_percent": nrmse_percent(q[:, seg, comp], qr[:, seg, comp]),
+                    "published_nrmse_percent": row["simulation" if column == "simulation"
+                                                   else "experiment"]})
+    return out
+
+
+def run_simulation(deformation: str, duration: float = 100.0, rate_hz: float = 60.0,
+                   progress: bool = False, **ctl_kw) -> CaseResult:
+    """The ``simulation`` column: the controller on its own ideal model (virtual clock)."""
+    import softarm
+    from softarm.plant import ActuatorStates, TipPoses
+
+    g = S.geometry()
+    L0 = g.segment_length
+    plant = hanging_arm(dt=1.0 / rate_hz, out_of_range="clip",
+                        sensors=[TipPoses([L0, 2 * L0], "tip_pose"), ActuatorStates()])
+    ctl = controller_for(rate_hz, **ctl_kw)
+    ref = SR.DEFORMATIONS[deformation]()
+    t0 = time.perf_counter()
+    res = softarm.run(plant, ctl, ref, duration=duration, rate_hz=rate_hz, progress=progress,
+                      meta={"deformation": deformation, "column": "simulation"})
+    log = ctl.log_arrays()
+    return CaseResult(deformation, "simulation", res, log, score(deformation, "simulation", log,
+                      ctl.rest_stretch), ctl.rest_stretch.copy(),
+                      {"wall_time_s": time.perf_counter() - t0})
+
+
+class _TimedController:
+    """Wraps a controller: the wall time of each call and the time between calls."""
+
+    def __init__(self, ctl):
+        self.ctl, self.compute_s, self.call_t = ctl, [], []
+
+    def reset(self):
+        self.ctl.reset()
+        self.compute_s, self.call_t = [], []
+
+    def __call__(self, t, y, r):
+        c0 = time.perf_counter()
+        self.call_t.append(c0)
+        out = self.ctl(t, y, r)
+        self.compute_s.append(time.perf_counter() - c0)
+        return out
+
+
+class _StallProbe:
+    """A thread that sleeps 1 ms at a time and records when it woke more than ``min_gap_s``
+    late: the host's stalls (or another thread holding the interpreter), by wall time."""
+
+    def __init__(self, min_gap_s: float = 0.004):
+        self.min_gap_s, self.gaps, self._stop = min_gap_s, [], threading.Event()
+        self._th = threading.Thread(target=self._run, daemon=True, name="stall-probe")
+
+    def _run(self):
+        while not self._stop.is_set():
+            t0 = time.perf_counter()
+            time.sleep(0.001)
+            late = time.perf_counter() - t0 - 0.001
+            if late > self.min_gap_s:
+                self.gaps.append((t0, late))
+
+    def __enter__(self):
+        self._th.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._th.join(1.0)
+
+
+def run_twin(deformation: str, mismatch: Mismatch, clock: str = "real", duration: float = 100.0,
+             rate_hz: float = 60.0, mocap_rate_hz: float = 120.0, progress: bool = False,
+             process: bool | None = None, **ctl_kw) -> CaseResult:
+    """The ``twin`` column / the mismatch study: the controller through the closed-loop twin
+    (real protocols), on the perturbed arm, on the twin's real or virtual clock.
+
+    ``process`` (default: True for the real clock) serves the twin from its own process
+    (``softarm twin``), as on a rig where the devices do not share the host's interpreter;
+    otherwise it runs in a thread of this one.
+    """
+    import softarm
+    from softarm.hardware.runtime.rig_arm import RigArm
+
+    process = (clock == "real") if process is None else process
+    rig = rig_config(mismatch, rate_hz=rate_hz, mocap_rate_hz=mocap_rate_hz)
+    ctl = _TimedController(controller_for(rate_hz, **ctl_kw))
+    ref = SR.DEFORMATIONS[deformation]()
+    t0 = time.perf_counter()
+    with _serve_twin(mismatch, rig, clock, rate_hz, mocap_rate_hz, process) as (host_rig, lag):
+        rig_arm = RigArm(host_rig, S.chambers())
+        plant = MarkerOffset(rig_arm, mismatch.marker_offset_m, len(rig.bodies), seed=mismatch.seed)
+        try:
+            with _StallProbe() as probe:
+                res = softarm.run(plant, ctl, ref, duration=duration, rate_hz=rate_hz,
+                                  progress=progress, meta={"deformation": deformation,
+                                                           "column": "twin", "clock": clock})
+        finally:
+            rig_arm.close()
+    log = ctl.ctl.log_arrays()
+    timing = _timing(ctl, plant, probe, 1.0 / rate_hz)
+    timing.update(wall_time_s=time.perf_counter() - t0, twin_lag_s=lag(),
+                  deadline_misses_run=int(res.meta["deadline_misses"]))
+    column = "twin" if clock == "real" else "twin_virtual"
+    return CaseResult(deformation, column, res, log,
+                      score(deformation, "twin", log, ctl.ctl.rest_stretch),
+                      ctl.ctl.rest_stretch.copy(), timing, mismatch)
+
+
+class _serve_twin:
+    """Context: the twin of the perturbed arm, in a thread or its own process; yields the rig
+    config with the twin's addresses and a callable giving its lag behind the wall clock."""
+
+    def __init__(self, mismatch, rig, clock, rate_hz, mocap_rate_hz, process):
+        self.args = (mismatch, rig, clock, rate_hz, mocap_rate_hz)
+        self.process = process
+        self.twin = self.proc = self.tmp = None
+
+    def __enter__(self):
+        mismatch, rig, clock, rate_hz, mocap_rate_hz = self.args
+        dt = 0.5 / mocap_rate_hz
+        if not self.process:
+            from softarm.hardware.sim.twin import Twin
+
+            self.twin = Twin(hanging_arm(mismatch, dt=dt, out_of_range="clip"), rig,
+                             clock=clock).start()
+            return self.twin.rig_config(), (lambda: float(self.twin.lag_s))
+        import os
+        import subprocess
+        import tempfile
+        from dataclasses import asdict
+
+        from softarm.arms.perturbed_arm import DT_ENV, MISMATCH_ENV, rig_dict
+
+        self.tmp = tempfile.NamedTemporaryFile("w", suffix=".json", delete=False)
+        json.dump(rig_dict(mismatch, rate_hz=rate_hz, mocap_rate_hz=mocap_rate_hz), self.tmp)
+        self.tmp.close()
+        env = dict(os.environ, **{MISMATCH_ENV: json.dumps(asdict(mismatch)), DT_ENV: repr(dt)})
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "softarm.cli", "twin", "--rig", self.tmp.name, "--arm",
+             "softarm.arms.perturbed_arm:twin_arm_from_environment", "--clock", clock],
+            stdout=subprocess.PIPE, text=True, env=env)
+        line = self.proc.stdout.readline()
+        if not line:
+            self.proc.wait(10)
+            raise RuntimeError(f"softarm twin exited with {self.proc.returncode} before serving")
+        addr = json.loads(line)
+        return rig.with_addresses(board=addr["board_port"], mocap=addr["mocap"]), (lambda: float("nan"))
+
+    def __exit__(self, *exc):
+        import os
+
+        if self.twin is not None:
+            self.twin.stop()
+        if self.proc is not None:
+            self.proc.terminate()       # the twin stops on SIGTERM and closes its devices
+            try:
+                self.proc.wait(10)
+            except Exception:  # noqa: BLE001 - a twin that does not stop is killed, by its pid
+                self.proc.kill()
+        if self.tmp is not None:
+            os.unlink(self.tmp.name)
+
+
+def _timing(ctl: _TimedController, plant: MarkerOffset, probe: _StallProbe, period: float) -> dict:
+    """Compute time per cycle (controller + host side of the plant) and deadline misses, each
+    miss attributed to our compute (> period), a host stall the probe saw in that cycle, or
+    waiting on the twin (neither)."""
+    comp = np.asarray(ctl.compute_s)
+    host = np.asarray(plant.host_s[:len(comp)])
+    compute = comp + host[:len(comp)]
+    starts = np.asarray(ctl.call_t)
+    cycle = np.diff(starts)
+    miss = np.flatnonzero(cycle > period)
+    gaps = np.array(probe.gaps) if probe.gaps else np.zeros((0, 2))
+    by = {"compute": 0, "host_stall": 0, "twin_or_wait": 0}
+    for k in miss:
+        if compute[k] > period:
+            by["compute"] += 1
+        elif gaps.size and np.any((gaps[:, 0] < starts[k + 1]) & (gaps[:, 0] + gaps[:, 1] > starts[k])):
+            by["host_stall"] += 1
+        else:
+            by["twin_or_wait"] += 1
+    return {"cycles": int(len(comp)), "cycle_p99_ms": float(np.percentile(compute, 99) * 1e3),
+            "cycle_median_ms": float(np.median(compute) * 1e3),
+            "deadline_misses": int(len(miss)), "misses_compute": by["compute"],
+            "misses_host_stall": by["host_stall"], "misses_twin_or_wait": by["twin_or_wait"],
+            "host_stalls": int(len(gaps)),
+            "longest_host_stall_ms": float(gaps[:, 1].max() * 1e3) if len(gaps) else 0.0}
+
+
+# ----- figures -------------------------------------------------------------------------------
+def figures(cases: list[CaseResult], out: Path) -> list[str]:
+    """Figs. 3.18-3.20 in the dissertation's layout (simulation and twin overlaid) and 3-D
+    snapshots of each run. Returns the file names."""
+    from softarm.plotting import plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    by = {}
+    for c in cases:
+        by.setdefault(c.deformation, {})[c.column] = c
+    styles = {"simulation": dict(color="C0", lw=1.2), "twin": dict(color="C3", lw=0.9),
+              "twin_virtual": dict(color="C2", lw=0.9)}
+    for dname, cols in by.items():
+        comp = COMPONENT[dname]
+        segs = [0, 1] if dname == "extension" else ([0] if dname == "bending_y" else [1])
+        fig, axs = plt.subplots(2, 3, figsize=(13, 6.5))
+        axs = axs.ravel()
+        for col, c in cols.items():
+            q, qr = _scored(c.log, c.rest_stretch)
+            t = c.log["t"]
+            st = styles.get(col, {})
+            for s in segs:
+                ls = "-" if s == 0 else "--"
+                axs[0].plot(t, q[:, s, comp], ls=ls, label=f"{col}, segment {s + 1}", **st)
+                axs[1].plot(t, q[:, s, comp] - qr[:, s, comp], ls=ls, label=f"{col}, segment {s + 1}", **st)
+            if col == list(cols)[0]:
+                for s in segs:
+                    axs[0].plot(t, qr[:, s, comp], color="k", lw=0.8, ls=":", label=f"reference, segment {s + 1}")
+            cmd = c.result.commands
+            meas = c.result.measurements
+            for s in segs:
+                name = f"segment{s + 1}"
+                if name in cmd:
+                    axs[2].plot(c.result.t, cmd[name] / 1e3, lw=0.7, **{k: v for k, v in st.items() if k != "lw"})
+                if f"{name}.input" in meas and col != "simulation":
+                    axs[2].plot(c.result.t, meas[f"{name}.input"] / 1e3, lw=0.5, ls=":", color="k")
+            pose = meas["tip_pose"]
+            axs[3].plot(c.result.t, pose[:, 0, 2 if dname == "extension" else (0 if dname == "bending_y" else 1)] * 1e3, label=col, **st)
+            axs[4].plot(c.result.t, pose[:, 1, 2 if dname == "extension" else (0 if dname == "bending_y" else 1)] * 1e3, label=col, **st)
+            L = q[:, :, 2] * c.rest_stretch * S.geometry().segment_length * 1e3
+            for s in (0, 1):
+                axs[5].plot(t, L[:, s], ls="-" if s == 0 else "--", label=f"{col}, L{s + 1}", **st)
+        cname = COMPONENT_NAME[comp]
+        axs[0].set_ylabel(cname + (" [1/m]" if comp < 2 else " [-]"))
+        axs[1].set_ylabel(f"{cname} - reference")
+        axs[2].set_ylabel("chamber pressures [kPa] (dotted: measured)")
+        axis = "z" if dname == "extension" else ("x" if dname == "bending_y" else "y")
+        axs[3].set_ylabel(f"segment 1 tip {axis} [mm]")
+        axs[4].set_ylabel(f"segment 2 tip {axis} [mm]")
+        axs[5].set_ylabel("segment lengths [mm]")
+        for a in axs:
+            a.set_xlabel("t [s]")
+            a.grid(alpha=0.3)
+        axs[0].legend(fontsize=7)
+        axs[1].legend(fontsize=7)
+        axs[5].legend(fontsize=7)
+        fig_no = {"extension": "3.18", "bending_y": "3.19", "bending_x": "3.20"}[dname]
+        fig.suptitle(f"Fig. {fig_no} style: {dname} ({', '.join(cols)})")
+        fig.tight_layout()
+        f = out / f"fig_{fig_no.replace('.', '_')}_{dname}.png"
+        fig.savefig(f, dpi=110)
+        plt.close(fig)
+        files.append(str(f))
+        for col, c in cols.items():
+            files.append(snapshots_3d(c, out / f"snapshots_{dname}_{col}.png"))
+    return files
+
+
+def arm_shape(q: np.ndarray, rest: np.ndarray, n_points: int = 15) -> np.ndarray:
+    """Backbone points (S * n_points, 3) of the PCC arm of configuration q (S, 3) (rod units)
+    from the hanging base, chaining each segment's arc in the previous tip frame."""
+    from softarm import pcc
+
+    L0 = S.geometry().segment_length
+    p, R = np.zeros(3), S.hanging_base()
+    pts = [p]
+    for s in range(len(q)):
+        ux, uy, vz = q[s]
+        L = vz * L0
+        theta = np.hypot(ux, uy) * L0
+        kappa = theta / L
+        phi = np.arctan2(-ux, uy) if theta > 0 else 0.0
+        sp, Rp = pcc.arc_backbone(kappa, phi, L, np.linspace(0, L, n_points)[1:])
+        pts.extend(p + sp @ R.T)
+        p, R = p + R @ sp[-1], R @ Rp[-1]
+    return np.array(pts)
+
+
+def snapshots_3d(c: CaseResult, path: Path, n: int = 6) -> str:
+    """3-D snapshots of the measured arm (PCC reconstruction from the motion capture) and the
+    reference arm at ``n`` times of the run."""
+    from softarm.plotting import plt
+
+    q, qr = c.log["q"], c.log["q_ref"]
+    t = c.log["t"]
+    idx = np.unique(np.linspace(0, len(t) - 1, n).round().astype(int))
+    fig = plt.figure(figsize=(3.0 * len(idx), 3.6))
+    for i, k in enumerate(idx):
+        ax = fig.add_subplot(1, len(idx), i + 1, projection="3d")
+        a = arm_shape(q[k], c.rest_stretch) * 1e3
+        r = arm_shape(qr[k], c.rest_stretch) * 1e3
+        ax.plot(r[:, 0], r[:, 1], r[:, 2], "k:", lw=1.5, label="reference")
+        ax.plot(a[:, 0], a[:, 1], a[:, 2], "C3-", lw=2.5, label="measured (PCC)")
+        mid = len(a) // 2
+        ax.scatter(*a[[mid, -1]].T, color="C0", s=12)
+        ax.set_xlim(-250, 250)
+        ax.set_ylim(-250, 250)
+        ax.set_zlim(-450, 50)
+        ax.set_title(f"t = {t[k]:.0f} s", fontsize=9)
+        ax.tick_params(labelsize=6)
+        if i == 0:
+            ax.legend(fontsize=6, loc="upper left")
+    fig.suptitle(f"{c.deformation}, {c.column}: arm (mm) tracking its reference", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return str(path)
+
+
+# ----- reproduction --------------------------------------------------------------------------
+def mismatch_records(cases: list[CaseResult]) -> list[dict]:
+    """Median and worst NRMSE per Table 3.5 row over the mismatch draws."""
+    rows = {}
+    for c in cases:
+        for r in c.rows:
+            rows.setdefault((r["deformation"], r["segment"]), []).append(r["nrmse_percent"])
+    return [{"study": "mismatch", "deformation": d, "segment": s, "draws": len(v),
+             "median_nrmse_percent": float(np.median(v)), "worst_nrmse_percent": float(np.max(v)),
+             "best_nrmse_percent": float(np.min(v))} for (d, s), v in rows.items()]
+
+
+def realtime_record(cases: list[CaseResult], rate_hz: float) -> dict:
+    """One record over the real-time twin runs: compute p99, misses and their causes."""
+    t = [c.timing for c in cases]
+    return {"study": "realtime", "period_ms": 1e3 / rate_hz, "mocap_rate_hz": 120.0,
+            "cycle_p99_ms": float(max(x["cycle_p99_ms"] for x in t)),
+            "cycle_median_ms": float(np.median([x["cycle_median_ms"] for x in t])),
+            "deadline_misses": int(sum(x["deadline_misses"] for x in t)),
+            "misses_compute": int(sum(x["misses_compute"] for x in t)),
+            "misses_host_stall": int(sum(x["misses_host_stall"] for x in t)),
+            "misses_twin_or_wait": int(sum(x["misses_twin_or_wait"] for x in t)),
+            "cycles": int(sum(x["cycles"] for x in t)),
+            "longest_host_stall_ms": float(max(x["longest_host_stall_ms"] for x in t)),
+            "runs": len(t)}
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="softarm reproduce silicone-arm", description=__doc__)
+    ap.add_argument("--json", action="store_true", help="print flat JSON records only")
+    ap.add_argument("--quick", action="store_true",
+                    help="20 s per reference, twin on its virtual clock, 3 mismatch draws")
+    ap.add_argument("--out", default="out/silicone_arm", help="figures folder")
+    ap.add_argument("--rate", type=float, default=60.0, help="control rate [Hz] (60-120)")
+    ap.add_argument("--draws", type=int, default=20, help="mismatch draws (default 20)")
+    ap.add_argument("--seed", type=int, default=12, help="seed of the mismatch draws")
+    ap.add_argument("--skip", nargs="*", default=[], choices=["simulation", "twin", "mismatch"],
+                    help="parts to leave out")
+    ap.add_argument("--no-figures", action="store_true")
+    args = ap.parse_args(argv)
+    if not 60.0 <= args.rate <= 120.0:
+        ap.error(f"--rate must be in [60, 120] Hz, got {args.rate}")
+    duration = 20.0 if args.quick else 100.0
+    draws = min(args.draws, 3) if args.quick else args.draws
+    say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
+    progress = not args.json and sys.stderr.isatty()
+    records, cases = [], []
+    rng = np.random.default_rng(args.seed)
+    if "simulation" not in args.skip:
+        for d in SR.DEFORMATIONS:
+            say(f"[silicone-arm] simulation column: {d}, {duration:g} s")
+            c = run_simulation(d, duration, args.rate, progress=progress)
+            cases.append(c)
+            records.extend(c.rows)
+    twin_cases = []
+    if "twin" not in args.skip:
+        clock = "virtual" if args.quick else "real"
+        for d in SR.DEFORMATIONS:
+            mm = Mismatch.draw(rng)
+            say(f"[silicone-arm] twin column ({clock} clock): {d}, {duration:g} s, {mm}")
+            c = run_twin(d, mm, clock=clock, duration=duration, rate_hz=args.rate,
+                         progress=progress)
+            cases.append(c)
+            twin_cases.append(c)
+            for r in c.rows:
+                r = dict(r, clock=clock, **{f"mismatch_{k}": v for k, v in mm.as_record().items()})
+                records.append(r)
+        records.append(dict(realtime_record(twin_cases, args.rate), clock=clock))
+    if "mismatch" not in args.skip and draws > 0:
+        mcases = []
+        for i in range(draws):
+            mm = Mismatch.draw(rng)
+            for d in SR.DEFORMATIONS:
+                say(f"[silicone-arm] mismatch draw {i + 1}/{draws}: {d}")
+                mcases.append(run_twin(d, mm, clock="virtual", duration=duration,
+                                       rate_hz=args.rate))
+        records.extend(mismatch_records(mcases))
+    if not args.no_figures and cases:
+        files = figures(cases, Path(args.out))
+        say("[silicone-arm] figures: " + ", ".join(files))
+    if args.json:
+        print(json.dumps(records, indent=1))
+    else:
+        for r in records:
+            if r.get("table"):
+                print(f"Table 3.5 {r['deformation']:9s} segment {r['segment']} {r['column']:10s} "
+                      f"NRMSE {r['nrmse_percent']:8.4f} %  (published {r['published_nrmse_percent']} %)")
+            else:
+                print(json.dumps(r))
+    return 0
