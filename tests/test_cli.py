@@ -36,10 +36,14 @@ def test_validate_json_rows_pass():
     assert all(r["pass"] for r in rows)
 
 
-def test_demo_writes_figures(tmp_path):
-    res = _run("demo", "--out", str(tmp_path), "--duration", "1.0", "--N", "20", "--no-progress")
+def test_demo_writes_log_and_figures(tmp_path):
+    """The silicone-arm demo through the twin (virtual clock, 2 s per reference)."""
+    res = _run("demo", "--quick", "--duration", "2.0", "--out", str(tmp_path), "--no-progress")
     assert res.returncode == 0, res.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["steps"] == 10
-    assert (tmp_path / "snapshots.png").stat().st_size > 10_000
-    assert (tmp_path / "tip_trajectory.png").stat().st_size > 10_000
+    assert len(summary["runs"]) == 4 and all("fault" not in r for r in summary["runs"])
+    assert all(r["cycles"] == 120 for r in summary["runs"])
+    for d in ("extension", "bending_y", "bending_x"):
+        assert (tmp_path / f"demo_{d}.mcap").stat().st_size > 10_000
+        assert (tmp_path / f"snapshots_{d}_twin_virtual.png").stat().st_size > 10_000
+    assert (tmp_path / "fig_3_19_bending_y.png").stat().st_size > 10_000

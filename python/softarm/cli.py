@@ -11,7 +11,8 @@ import importlib
 import sys
 
 COMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("softarm.experiments.demo:main", "release the tapered hydrogel arm in water"),
+    "demo": ("softarm.experiments.demo:main",
+             "the silicone arm of Section 3.3 tracking its references through the twin"),
     "validate": ("softarm.experiments.validate:main", "check the rod solver against known answers"),
     "sim-devices": ("softarm.hardware.cli:sim_devices_main", "start simulated lab devices"),
     "record": ("softarm.hardware.cli:record_main", "record an experiment from a scenario file"),
@@ -31,6 +32,10 @@ REPRODUCE: dict[str, tuple[str, str]] = {
     "manipulator": (
         "softarm.experiments.manipulator:main",
         "Section 2.2: 2-DOF hydrogel manipulator (Tables 2.2, 2.4)",
+    ),
+    "silicone-arm": (
+        "softarm.experiments.silicone_arm:main",
+        "Section 3.3: Algorithm 5 on the silicone arm, simulation and twin (Table 3.5)",
     ),
 }
 

@@ -91,7 +91,8 @@ def rig_dict(mismatch: Mismatch | None = None, *, rate_hz: float = 60.0,
     g = S.geometry(reading)
     L0 = g.segment_length
     return ({
-        "rig": {"rate_hz": rate_hz, "serial_timeout_s": 0.5, "frame_timeout_s": 2.0,
+        # timeouts for a shared, loaded host (the twin and its emulated devices stall with it)
+        "rig": {"rate_hz": rate_hz, "serial_timeout_s": 2.0, "frame_timeout_s": 5.0,
                 "max_lost_frames": 10, "watchdog_ms": 150},
         "mocap": {"rate_hz": mocap_rate_hz, "latency_s": mm.latency_s,
                   "noise_m": mm.position_noise_m, "dropout": 0.0, "seed": mm.seed % 2**31},
@@ -161,3 +162,93 @@ class MarkerOffset:
         y[self.key] = pose
         self.host_s.append(self._clock() - c0)
         return y
+
+
+class VirtualRig:
+    """A Plant for many-draw studies: the twin's device models without its transport.
+
+    The arm (:func:`hanging_arm` of the mismatch), the twin's own regulator model
+    (softarm.hardware.sim.regulator.RegulatorModel: first-order lag, 12-bit set-points, 10-bit
+    read-back) and Motive as the twin serves it (frames at ``mocap_rate_hz``, Gaussian position
+    noise, each frame delivered ``latency_s`` after it was measured), stepped on a virtual clock
+    in this process. Measurements have RigArm's names: ``tip_pose`` (k, 7) and
+    ``"<actuator>.input"`` (the read-back pressures). The twin (its own process, board protocol
+    on a pty, NatNet on loopback) runs about 12 ms per control cycle on its virtual clock, most
+    of it the emulated serial and frame timing, and two twins cannot share a host's NatNet
+    ports; this plant runs the same loop in about 2 ms, in parallel worker processes.
+    """
+
+    def __init__(self, mismatch: Mismatch, *, mocap_rate_hz: float = 120.0,
+                 reading: str = S.DEFAULT_READING):
+        from softarm.hardware.drivers.pressure import pa_to_setpoint_counts
+        from softarm.hardware.sim.regulator import RegulatorModel
+        from softarm.plant import TipPoses
+
+        self.mismatch = mismatch
+        self.frame_dt = 1.0 / mocap_rate_hz
+        self.arm = hanging_arm(mismatch, dt=0.5 * self.frame_dt, out_of_range="clip",
+                               reading=reading, sensors=[])
+        g = S.geometry(reading)
+        self.tips = TipPoses([(i + 1) * g.segment_length for i in range(g.n_segments)])
+        self.tips.bind(self.arm.rod)
+        self.chambers = self.arm.actuators
+        self.full_scale = S.PRESSURE_RANGE_PA[1]
+        self._to_counts = pa_to_setpoint_counts
+        self.regulator = RegulatorModel(4 * len(self.chambers),
+                                        tau_s=max(mismatch.regulator_lag_s, 1e-3),
+                                        full_scale_pa=self.full_scale)
+        self._rng = np.random.default_rng(mismatch.seed)
+        self.reset()
+
+    @property
+    def t(self) -> float:
+        return self.arm.t
+
+    def reset(self) -> None:
+        self.arm.reset()
+        self.regulator.pressure_pa[:] = 0.0
+        self.regulator.set_counts(np.zeros(self.regulator.n, dtype=int))
+        self._queue = []
+        self._publish()
+        self._frame = self._queue[0][1]   # at rest: the frame before anything moved, as RigArm
+        self._deliver()                   # waits for one in reset()
+
+    def _publish(self) -> None:
+        pose = self.tips.read(self.arm)
+        if self.mismatch.position_noise_m > 0:
+            pose[:, :3] += self._rng.normal(0.0, self.mismatch.position_noise_m, (len(pose), 3))
+        self._queue.append((self.t + self.mismatch.latency_s, pose))
+
+    def _deliver(self) -> None:
+        while self._queue and self._queue[0][0] <= self.t + 1e-9:
+            self._frame = self._queue.pop(0)[1]
+
+    def apply(self, commands) -> None:
+        counts = self.regulator.setpoint_pa.copy()
+        for i, a in enumerate(self.chambers):
+            if a.name in commands:
+                p = a.check(commands[a.name])     # out of range is an error, as on RigArm
+                counts[4 * i:4 * i + 4] = p
+        self.regulator.set_counts(self._to_counts(counts, self.full_scale))
+
+    def advance(self, until: float) -> None:
+        dt = self.arm.dt
+        steps_per_frame = int(round(self.frame_dt / dt))
+        while self.t < until - 1e-9:
+            for _ in range(steps_per_frame):
+                self.regulator.step(dt)
+                p = self.regulator.pressure_pa
+                self.arm.apply({a.name: np.clip(p[4 * i:4 * i + 4], *a.input_range)
+                                for i, a in enumerate(self.chambers)})
+                self.arm.advance(self.t + dt)
+            self._publish()
+            self._deliver()
+
+    def measure(self) -> dict:
+        from softarm.hardware.drivers.pressure import adc_counts_to_pa
+
+        read = adc_counts_to_pa(np.asarray(self.regulator.adc_counts()), self.full_scale)
+        out = {"t": np.asarray(self.t), "tip_pose": self._frame.copy()}
+        for i, a in enumerate(self.chambers):
+            out[f"{a.name}.input"] = read[4 * i:4 * i + 4]
+        return out

@@ -69,6 +69,13 @@ def quaternions_xyzw_to_matrices(q) -> np.ndarray:
     return R
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b of (n, 3) arrays (numpy.cross is several times slower at this size)."""
+    return np.column_stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+                            a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]])
+
+
 class SegmentTrackingController:
     """Algorithm 5 as a Controller for an arm of S equal segments with chamber actuators.
 
@@ -202,8 +209,7 @@ class SegmentTrackingController:
             c[:-1] = np.cumsum((0.5 * ds * (x[1:] + x[:-1]))[::-1], axis=0)[::-1]
             return c
         n = tail(f) + self._tip_weight
-        pxf = np.cross(p, f)
-        m = tail(pxf) + np.cross(p[-1], self._tip_weight) - np.cross(p, n)
+        m = tail(_cross(p, f)) + _cross(p[-1:], self._tip_weight[None, :]) - _cross(p, n)
         out = np.empty((self.n_segments, 3))
         res = np.empty((self.n_segments, 3))
         for i, (j, w) in enumerate(zip(self.nodes, self.weights)):

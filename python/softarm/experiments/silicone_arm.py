@@ -86,7 +86,7 @@ def score(deformation: str, column: str, log: dict, rest: np.ndarray) -> list[di
 
 
 def run_simulation(deformation: str, duration: float = 100.0, rate_hz: float = 60.0,
-                   progress: bool = False, **ctl_kw) -> CaseResult:
+                   progress: bool = False, recorders=(), **ctl_kw) -> CaseResult:
     """The ``simulation`` column: the controller on its own ideal model (virtual clock)."""
     import softarm
     from softarm.plant import ActuatorStates, TipPoses
@@ -99,6 +99,7 @@ def run_simulation(deformation: str, duration: float = 100.0, rate_hz: float = 6
     ref = SR.DEFORMATIONS[deformation]()
     t0 = time.perf_counter()
     res = softarm.run(plant, ctl, ref, duration=duration, rate_hz=rate_hz, progress=progress,
+                      recorders=recorders,
                       meta={"deformation": deformation, "column": "simulation"})
     log = ctl.log_arrays()
     return CaseResult(deformation, "simulation", res, log, score(deformation, "simulation", log,
@@ -151,7 +152,7 @@ class _StallProbe:
 
 def run_twin(deformation: str, mismatch: Mismatch, clock: str = "real", duration: float = 100.0,
              rate_hz: float = 60.0, mocap_rate_hz: float = 120.0, progress: bool = False,
-             process: bool | None = None, **ctl_kw) -> CaseResult:
+             process: bool | None = None, recorders=(), **ctl_kw) -> CaseResult:
     """The ``twin`` column / the mismatch study: the controller through the closed-loop twin
     (real protocols), on the perturbed arm, on the twin's real or virtual clock.
 
@@ -173,7 +174,8 @@ def run_twin(deformation: str, mismatch: Mismatch, clock: str = "real", duration
         try:
             with _StallProbe() as probe:
                 res = softarm.run(plant, ctl, ref, duration=duration, rate_hz=rate_hz,
-                                  progress=progress, meta={"deformation": deformation,
+                                  progress=progress, recorders=recorders,
+                                  meta={"deformation": deformation,
                                                            "column": "twin", "clock": clock})
         finally:
             rig_arm.close()
@@ -390,15 +392,87 @@ def snapshots_3d(c: CaseResult, path: Path, n: int = 6) -> str:
 
 
 # ----- reproduction --------------------------------------------------------------------------
-def mismatch_records(cases: list[CaseResult]) -> list[dict]:
+def _fault_rows(deformation: str, column: str, err: Exception) -> list[dict]:
+    """Table 3.5 rows of a run that ended in a fault: NaN, with the fault named."""
+    out = []
+    for row in SR.table_3_5_rows():
+        if row["reference"] == deformation:
+            out.append({"table": "3.5", "deformation": row["deformation"],
+                        "segment": row["segment"], "component": COMPONENT_NAME[COMPONENT[deformation]],
+                        "column": column, "nrmse_percent": float("nan"),
+                        "published_nrmse_percent": row["experiment"],
+                        "fault": f"{type(err).__name__}: {err}"})
+    return out
+
+
+def run_virtual_rig(deformation: str, mismatch: Mismatch, duration: float = 100.0,
+                    rate_hz: float = 60.0, **ctl_kw) -> CaseResult:
+    """One mismatch run on :class:`softarm.arms.perturbed_arm.VirtualRig` (the twin's device
+    models, no transport), virtual clock."""
+    import softarm
+    from softarm.arms.perturbed_arm import VirtualRig
+
+    ctl = controller_for(rate_hz, **ctl_kw)
+    rig = VirtualRig(mismatch)
+    plant = MarkerOffset(rig, mismatch.marker_offset_m, len(rig.chambers), seed=mismatch.seed)
+    t0 = time.perf_counter()
+    res = softarm.run(plant, ctl, SR.DEFORMATIONS[deformation](), duration=duration,
+                      rate_hz=rate_hz, meta={"deformation": deformation, "column": "mismatch"})
+    log = ctl.log_arrays()
+    return CaseResult(deformation, "mismatch", res, log,
+                      score(deformation, "twin", log, ctl.rest_stretch), ctl.rest_stretch.copy(),
+                      {"wall_time_s": time.perf_counter() - t0}, mismatch)
+
+
+def _mismatch_job(job) -> list[dict]:
+    d, mm, duration, rate_hz = job
+    try:
+        rows = run_virtual_rig(d, mm, duration=duration, rate_hz=rate_hz).rows
+    except (RuntimeError, ValueError) as e:   # a solver that did not converge, a bad command
+        rows = _fault_rows(d, "twin", e)
+    return [dict(r, **{f"mismatch_{k}": v for k, v in mm.as_record().items()}) for r in rows]
+
+
+def mismatch_study(jobs, duration: float, rate_hz: float, n_jobs: int = 4, say=print) -> list[dict]:
+    """Run (deformation, Mismatch) pairs on the VirtualRig (the twin's device models on a
+    virtual clock), ``n_jobs`` at a time in worker processes; returns the Table 3.5 rows."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    args = [(d, mm, duration, rate_hz) for d, mm in jobs]
+    out = []
+    if n_jobs <= 1:
+        for i, a in enumerate(args):
+            out.extend(_mismatch_job(a))
+            say(f"[silicone-arm]   {i + 1}/{len(args)} done")
+        return out
+    import multiprocessing as mp
+
+    # spawn, not fork: the parent has run twins (threads, sockets, ptys) by now
+    with ProcessPoolExecutor(max_workers=n_jobs, mp_context=mp.get_context("spawn")) as ex:
+        for i, rows in enumerate(ex.map(_mismatch_job, args)):
+            out.extend(rows)
+            say(f"[silicone-arm]   {i + 1}/{len(args)} done")
+    return out
+
+
+def mismatch_records(study_rows: list[dict]) -> list[dict]:
     """Median and worst NRMSE per Table 3.5 row over the mismatch draws."""
-    rows = {}
-    for c in cases:
-        for r in c.rows:
-            rows.setdefault((r["deformation"], r["segment"]), []).append(r["nrmse_percent"])
-    return [{"study": "mismatch", "deformation": d, "segment": s, "draws": len(v),
-             "median_nrmse_percent": float(np.median(v)), "worst_nrmse_percent": float(np.max(v)),
-             "best_nrmse_percent": float(np.min(v))} for (d, s), v in rows.items()]
+    rows, faults = {}, {}
+    for r in study_rows:
+        rows.setdefault((r["deformation"], r["segment"]), []).append(r["nrmse_percent"])
+        if "fault" in r:
+            faults.setdefault((r["deformation"], r["segment"]), []).append(r["fault"])
+    out = []
+    for (d, s), v in rows.items():
+        v = np.asarray(v, dtype=float)
+        ok = v[np.isfinite(v)]
+        out.append({"study": "mismatch", "deformation": d, "segment": s, "draws": int(len(v)),
+                    "faulted_draws": int(len(v) - len(ok)),
+                    "median_nrmse_percent": float(np.median(ok)) if ok.size else float("nan"),
+                    "worst_nrmse_percent": float(np.max(ok)) if ok.size else float("nan"),
+                    "best_nrmse_percent": float(np.min(ok)) if ok.size else float("nan"),
+                    "first_fault": (faults.get((d, s)) or [""])[0]})
+    return out
 
 
 def realtime_record(cases: list[CaseResult], rate_hz: float) -> dict:
@@ -427,6 +501,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--seed", type=int, default=12, help="seed of the mismatch draws")
     ap.add_argument("--skip", nargs="*", default=[], choices=["simulation", "twin", "mismatch"],
                     help="parts to leave out")
+    ap.add_argument("--jobs", type=int, default=2,
+                    help="mismatch runs at a time, in worker processes (default 2)")
     ap.add_argument("--no-figures", action="store_true")
     args = ap.parse_args(argv)
     if not 60.0 <= args.rate <= 120.0:
@@ -449,23 +525,29 @@ def main(argv: list[str]) -> int:
         for d in SR.DEFORMATIONS:
             mm = Mismatch.draw(rng)
             say(f"[silicone-arm] twin column ({clock} clock): {d}, {duration:g} s, {mm}")
-            c = run_twin(d, mm, clock=clock, duration=duration, rate_hz=args.rate,
-                         progress=progress)
+            from softarm.hardware.faults import Fault
+
+            try:
+                c = run_twin(d, mm, clock=clock, duration=duration, rate_hz=args.rate,
+                             progress=progress)
+            except Fault as e:
+                say(f"[silicone-arm]   fault: {e}")
+                records.extend(_fault_rows(d, "twin", e))
+                continue
             cases.append(c)
             twin_cases.append(c)
             for r in c.rows:
                 r = dict(r, clock=clock, **{f"mismatch_{k}": v for k, v in mm.as_record().items()})
                 records.append(r)
-        records.append(dict(realtime_record(twin_cases, args.rate), clock=clock))
+        if twin_cases:
+            records.append(dict(realtime_record(twin_cases, args.rate), clock=clock))
     if "mismatch" not in args.skip and draws > 0:
-        mcases = []
-        for i in range(draws):
-            mm = Mismatch.draw(rng)
-            for d in SR.DEFORMATIONS:
-                say(f"[silicone-arm] mismatch draw {i + 1}/{draws}: {d}")
-                mcases.append(run_twin(d, mm, clock="virtual", duration=duration,
-                                       rate_hz=args.rate))
-        records.extend(mismatch_records(mcases))
+        jobs = [(d, Mismatch.draw(rng)) for _ in range(draws) for d in SR.DEFORMATIONS]
+        say(f"[silicone-arm] mismatch study: {draws} draws x {len(SR.DEFORMATIONS)} references, "
+            f"{duration:g} s each, the twin's device models on a virtual clock, "
+            f"{args.jobs} at a time")
+        rows = mismatch_study(jobs, duration, args.rate, args.jobs, say)
+        records.extend(mismatch_records(rows))
     if not args.no_figures and cases:
         files = figures(cases, Path(args.out))
         say("[silicone-arm] figures: " + ", ".join(files))
