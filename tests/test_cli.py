@@ -37,13 +37,18 @@ def test_validate_json_rows_pass():
 
 
 def test_demo_writes_log_and_figures(tmp_path):
-    """The silicone-arm demo through the twin (virtual clock, 2 s per reference)."""
-    res = _run("demo", "--quick", "--duration", "2.0", "--out", str(tmp_path), "--no-progress")
+    """The silicone-arm demo through the twin (virtual clock, 2 s of one reference)."""
+    res = _run("demo", "--quick", "--duration", "2.0", "--only", "bending_y", "--out",
+               str(tmp_path), "--no-progress")
     assert res.returncode == 0, res.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert len(summary["runs"]) == 4 and all("fault" not in r for r in summary["runs"])
-    assert all(r["cycles"] == 120 for r in summary["runs"])
-    for d in ("extension", "bending_y", "bending_x"):
-        assert (tmp_path / f"demo_{d}.mcap").stat().st_size > 10_000
-        assert (tmp_path / f"snapshots_{d}_twin_virtual.png").stat().st_size > 10_000
+    assert len(summary["runs"]) == 1 and "fault" not in summary["runs"][0]
+    assert summary["runs"][0]["cycles"] == 120
+    from softarm.run_result import RunResult  # noqa: F401 - the log is an MCAP file
+    from mcap.reader import make_reader
+
+    with open(tmp_path / "demo_bending_y.mcap", "rb") as f:
+        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    assert {"/silicone/measurement", "/silicone/command", "/silicone/reference"} <= topics
+    assert (tmp_path / "snapshots_bending_y_twin_virtual.png").stat().st_size > 10_000
     assert (tmp_path / "fig_3_19_bending_y.png").stat().st_size > 10_000

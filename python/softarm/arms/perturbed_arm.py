@@ -65,9 +65,18 @@ class HangingArm(SimulatedArm):
 def hanging_arm(mismatch: Mismatch | None = None, dt: float = 1 / 240,
                 reading: str = S.DEFAULT_READING, N_per_segment: int = 10, sensors=None,
                 out_of_range: str = "raise") -> HangingArm:
-    """The silicone arm (perturbed by ``mismatch``: E, mass) as a plant, at rest hanging."""
+    """The silicone arm (perturbed by ``mismatch``: E, mass) as a plant, at rest hanging.
+
+    Default sensors: ``tip_pose`` (S, 7) of the segment tips (what the motion capture sees) and
+    the actuator states (``"<name>.input"``: the held pressures), RigArm's names.
+    """
+    from softarm.plant import ActuatorStates, TipPoses
+
     mm = mismatch or Mismatch()
     g = S.geometry(reading)
+    if sensors is None:
+        sensors = [TipPoses([(i + 1) * g.segment_length for i in range(g.n_segments)], "tip_pose"),
+                   ActuatorStates()]
     rod = S.arm_rod(reading, N_per_segment, E=g.E * mm.E_factor, density=g.density * mm.mass_factor)
     return HangingArm(rod, S.chambers(reading), Environment(gravity=GRAVITY), sensors=sensors,
                       dt=dt, out_of_range=out_of_range)

@@ -63,6 +63,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--seed", type=int, default=1, help="seed of the arm's mismatch draw")
     ap.add_argument("--plant", choices=["twin", "simulation"], default="twin",
                     help="twin (default) or the controller's own ideal model")
+    ap.add_argument("--only", nargs="*", default=None, choices=["extension", "bending_y", "bending_x"],
+                    help="run only these references")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -78,7 +80,7 @@ def main(argv: list[str]) -> int:
         print(f"  plant differs from the model: {mm}", file=sys.stderr)
     cases, summary = [], []
     t_all = time.perf_counter()
-    for d in SR.DEFORMATIONS:
+    for d in (args.only or SR.DEFORMATIONS):
         log_path = out / f"demo_{d}.mcap"
         rec = McapRecorder(log_path, {"deformation": d, "plant": args.plant, "clock": clock,
                                       **mm.as_record()})

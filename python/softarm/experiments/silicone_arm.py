@@ -499,6 +499,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--rate", type=float, default=60.0, help="control rate [Hz] (60-120)")
     ap.add_argument("--draws", type=int, default=20, help="mismatch draws (default 20)")
     ap.add_argument("--seed", type=int, default=12, help="seed of the mismatch draws")
+    ap.add_argument("--mismatch-duration", type=float, default=None,
+                    help="seconds per mismatch run (default: as the others, 100 s; 20 s --quick)")
     ap.add_argument("--skip", nargs="*", default=[], choices=["simulation", "twin", "mismatch"],
                     help="parts to leave out")
     ap.add_argument("--jobs", type=int, default=2,
@@ -512,6 +514,8 @@ def main(argv: list[str]) -> int:
     say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
     progress = not args.json and sys.stderr.isatty()
     records, cases = [], []
+    # E12: the readings of Table 3.4 and the pressures each needs
+    records.extend(dict(r, study="geometry") for r in S.geometry_readings())
     rng = np.random.default_rng(args.seed)
     if "simulation" not in args.skip:
         for d in SR.DEFORMATIONS:
@@ -542,12 +546,14 @@ def main(argv: list[str]) -> int:
         if twin_cases:
             records.append(dict(realtime_record(twin_cases, args.rate), clock=clock))
     if "mismatch" not in args.skip and draws > 0:
-        jobs = [(d, Mismatch.draw(rng)) for _ in range(draws) for d in SR.DEFORMATIONS]
+        mdur = args.mismatch_duration or duration
+        mrng = np.random.default_rng(args.seed + 1)   # the draws do not depend on --skip
+        jobs = [(d, Mismatch.draw(mrng)) for _ in range(draws) for d in SR.DEFORMATIONS]
         say(f"[silicone-arm] mismatch study: {draws} draws x {len(SR.DEFORMATIONS)} references, "
-            f"{duration:g} s each, the twin's device models on a virtual clock, "
+            f"{mdur:g} s each, the twin's device models on a virtual clock, "
             f"{args.jobs} at a time")
-        rows = mismatch_study(jobs, duration, args.rate, args.jobs, say)
-        records.extend(mismatch_records(rows))
+        rows = mismatch_study(jobs, mdur, args.rate, args.jobs, say)
+        records.extend(dict(r, duration_s=mdur) for r in mismatch_records(rows))
     if not args.no_figures and cases:
         files = figures(cases, Path(args.out))
         say("[silicone-arm] figures: " + ", ".join(files))
