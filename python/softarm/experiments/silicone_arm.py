@@ -178,9 +178,12 @@ def run_twin(deformation: str, mismatch: Mismatch, clock: str = "real", duration
                                   meta={"deformation": deformation,
                                                            "column": "twin", "clock": clock})
         finally:
+            board = getattr(rig_arm, "board", None)
+            trips = int(board.stats.watchdog_events) if board is not None else -1
             rig_arm.close()
     log = ctl.ctl.log_arrays()
     timing = _timing(ctl, plant, probe, 1.0 / rate_hz)
+    timing["watchdog_trips"] = trips       # the firmware switched every output off
     timing.update(wall_time_s=time.perf_counter() - t0, twin_lag_s=lag(),
                   deadline_misses_run=int(res.meta["deadline_misses"]))
     column = "twin" if clock == "real" else "twin_virtual"
@@ -487,6 +490,8 @@ def realtime_record(cases: list[CaseResult], rate_hz: float) -> dict:
             "misses_twin_or_wait": int(sum(x["misses_twin_or_wait"] for x in t)),
             "cycles": int(sum(x["cycles"] for x in t)),
             "longest_host_stall_ms": float(max(x["longest_host_stall_ms"] for x in t)),
+            "watchdog_trips": int(sum(x.get("watchdog_trips", 0) for x in t)),
+            "load_average_1min": float(open("/proc/loadavg").read().split()[0]),
             "runs": len(t)}
 
 
