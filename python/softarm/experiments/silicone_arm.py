@@ -203,7 +203,10 @@ class _serve_twin:
 
     def __enter__(self):
         mismatch, rig, clock, rate_hz, mocap_rate_hz = self.args
-        dt = 0.5 / mocap_rate_hz
+        # one arm step per mocap frame: on a loaded host a twin that needs two steps per frame
+        # fell behind the wall clock, caught up in one long burst and left its board silent
+        # for over 2 s (SerialTimeout in 2 of 3 real-time runs at load average 8)
+        dt = 1.0 / mocap_rate_hz
         if not self.process:
             from softarm.hardware.sim.twin import Twin
 
@@ -256,7 +259,15 @@ def _timing(ctl: _TimedController, plant: MarkerOffset, probe: _StallProbe, peri
     compute = comp + host[:len(comp)]
     starts = np.asarray(ctl.call_t)
     cycle = np.diff(starts)
-    miss = np.flatnonzero(cycle > period)
+    # a cycle misses its deadline when it ends later than its slot on the absolute schedule
+    # start_0 + (k + 1) period, with one mocap frame of slack: the loop is paced by Motive's
+    # frames, whose phase moves a cycle's end by up to a frame without the loop falling behind.
+    # (softarm.run counts every cycle longer than the period: "cycles_over_period".)
+    slack = 1.0 / 120.0
+    ends = starts[1:]
+    late = ends - (starts[0] + period * np.arange(1, len(starts)))
+    over = np.flatnonzero(cycle > period)
+    miss = np.flatnonzero(late > slack)
     gaps = np.array(probe.gaps) if probe.gaps else np.zeros((0, 2))
     by = {"compute": 0, "host_stall": 0, "twin_or_wait": 0}
     for k in miss:
@@ -268,7 +279,8 @@ def _timing(ctl: _TimedController, plant: MarkerOffset, probe: _StallProbe, peri
             by["twin_or_wait"] += 1
     return {"cycles": int(len(comp)), "cycle_p99_ms": float(np.percentile(compute, 99) * 1e3),
             "cycle_median_ms": float(np.median(compute) * 1e3),
-            "deadline_misses": int(len(miss)), "misses_compute": by["compute"],
+            "deadline_misses": int(len(miss)), "cycles_over_period": int(len(over)),
+            "max_lateness_ms": float(late.max() * 1e3) if late.size else 0.0, "misses_compute": by["compute"],
             "misses_host_stall": by["host_stall"], "misses_twin_or_wait": by["twin_or_wait"],
             "host_stalls": int(len(gaps)),
             "longest_host_stall_ms": float(gaps[:, 1].max() * 1e3) if len(gaps) else 0.0}
@@ -485,6 +497,8 @@ def realtime_record(cases: list[CaseResult], rate_hz: float) -> dict:
             "cycle_p99_ms": float(max(x["cycle_p99_ms"] for x in t)),
             "cycle_median_ms": float(np.median([x["cycle_median_ms"] for x in t])),
             "deadline_misses": int(sum(x["deadline_misses"] for x in t)),
+            "cycles_over_period": int(sum(x.get("cycles_over_period", 0) for x in t)),
+            "max_lateness_ms": float(max(x.get("max_lateness_ms", 0.0) for x in t)),
             "misses_compute": int(sum(x["misses_compute"] for x in t)),
             "misses_host_stall": int(sum(x["misses_host_stall"] for x in t)),
             "misses_twin_or_wait": int(sum(x["misses_twin_or_wait"] for x in t)),
