@@ -52,13 +52,22 @@ def test_validate_json_rows_pass():
     assert res.returncode == (1 if failed else 0), res.stderr
 
 
-def test_demo_writes_figures(tmp_path):
-    res = _run("demo", "--out", str(tmp_path), "--duration", "1.0", "--N", "20", "--no-progress")
+def test_demo_writes_log_and_figures(tmp_path):
+    """The silicone-arm demo through the twin (virtual clock, 2 s of one reference)."""
+    res = _run("demo", "--quick", "--duration", "2.0", "--only", "bending_y", "--out",
+               str(tmp_path), "--no-progress")
     assert res.returncode == 0, res.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["steps"] == 10
-    assert (tmp_path / "snapshots.png").stat().st_size > 10_000
-    assert (tmp_path / "tip_trajectory.png").stat().st_size > 10_000
+    assert len(summary["runs"]) == 1 and "fault" not in summary["runs"][0]
+    assert summary["runs"][0]["cycles"] == 120
+    from softarm.run_result import RunResult  # noqa: F401 - the log is an MCAP file
+    from mcap.reader import make_reader
+
+    with open(tmp_path / "demo_bending_y.mcap", "rb") as f:
+        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    assert {"/silicone/measurement", "/silicone/command", "/silicone/reference"} <= topics
+    assert (tmp_path / "snapshots_bending_y_twin_virtual.png").stat().st_size > 10_000
+    assert (tmp_path / "fig_3_19_bending_y.png").stat().st_size > 10_000
 
 
 def test_version_flag_prints_the_package_version():

@@ -13,7 +13,8 @@ import os
 import sys
 
 COMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("softarm.experiments.demo:main", "release the tapered hydrogel arm in water"),
+    "demo": ("softarm.experiments.demo:main",
+             "the silicone arm of Section 3.3 tracking its references through the twin"),
     "validate": ("softarm.experiments.validate:main", "check the rod solver against known answers"),
     "sim-devices": ("softarm.hardware.commands:sim_devices_main", "start simulated lab devices"),
     "record": ("softarm.hardware.commands:record_main", "record an experiment from a scenario file"),
@@ -38,6 +39,10 @@ REPRODUCE: dict[str, tuple[str, str]] = {
     "hydrogel-arm": (
         "softarm.experiments.hydrogel_arm:main",
         "Section 3.2: 16-SVA hydrogel arm (Tables 3.2, 3.3; Figs. 3.9-3.14; E11)",
+    ),
+    "silicone-arm": (
+        "softarm.experiments.silicone_arm:main",
+        "Section 3.3: Algorithm 5 on the silicone arm, simulation and twin (Table 3.5)",
     ),
 }
 

@@ -1,1 +1,2 @@
-"""The dissertation's physical arms built from rods, actuators and sensors (one module per arm)."""
+"""The dissertation's physical arms (Sections 3.2, 3.3): rods, actuators, sensors and their
+mappings, one module per concept."""
