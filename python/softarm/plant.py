@@ -28,8 +28,8 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from softarm.actuators import SegmentActuator
-from softarm.rod import Rod
 from softarm.progress import Progress
+from softarm.rod import Rod
 from softarm.run_result import RunResult
 
 __all__ = [

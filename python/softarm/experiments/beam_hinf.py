@@ -15,7 +15,6 @@ can reach); ``quasi_newton_decay_pd_start`` (our method started from that gain).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
@@ -23,6 +22,7 @@ import time
 
 import numpy as np
 
+from softarm.cli_args import at_least, in_range, parser, positive_float, positive_int
 from softarm.reference import section
 
 PUBLISHED_KEYS = {"algorithm_1": "algorithm_1", "algorithm_2": "algorithm_2",
@@ -298,28 +298,27 @@ def format_table(records) -> str:
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="softarm reproduce beam-hinf",
-                                 description="Section 2.1: tridiagonal H-inf beam control")
+    ap = parser("reproduce beam-hinf", "Section 2.1: tridiagonal H-inf beam control")
     ap.add_argument("--out", default="out/beam-hinf", help="output folder (figures, JSON)")
     ap.add_argument("--json", action="store_true", help="print the records as JSON")
-    ap.add_argument("--N", type=int, default=None, help="segments (default 40; 8 with --quick)")
+    ap.add_argument("--N", type=at_least(2), default=None, help="segments (default 40; 8 with --quick)")
     ap.add_argument("--quick", action="store_true", help="small, fast run (N = 8)")
     ap.add_argument("--bc", default="printed", choices=["printed", "clamped_free",
                                                          "pinned_guided"])
-    ap.add_argument("--decay-rate", type=float, default=0.8,
+    ap.add_argument("--decay-rate", type=in_range(0.0, 1e6), default=0.8,
                     help="decay-rate constraint alpha in 1/s for the *_decay rows (0: skip)")
-    ap.add_argument("--max-iter", type=int, default=None, help="iterations per algorithm")
-    ap.add_argument("--rows-per-round", type=int, default=None,
+    ap.add_argument("--max-iter", type=at_least(0), default=None, help="iterations per algorithm")
+    ap.add_argument("--rows-per-round", type=positive_int, default=None,
                     help="rows of K constrained per initialization round (default: 1 for "
                          "N <= 10, else N)")
-    ap.add_argument("--alpha", type=float, default=0.5, help="Algorithm 2 weight in (0, 1]")
-    ap.add_argument("--eps1", type=float, default=0.5, help="Algorithm 3 bound on |Delta K|")
-    ap.add_argument("--qn-time", type=float, default=60.0,
+    ap.add_argument("--alpha", type=in_range(0.0, 1.0, open_low=True), default=0.5, help="Algorithm 2 weight in (0, 1]")
+    ap.add_argument("--eps1", type=positive_float, default=0.5, help="Algorithm 3 bound on |Delta K|")
+    ap.add_argument("--qn-time", type=in_range(0.0, 1e6), default=60.0,
                     help="time budget of the quasi-Newton method in s (0: skip)")
     ap.add_argument("--pd-gains", type=float, nargs=2, default=[16.0, 20.0],
                     metavar=("KP", "KD"), help="reference diagonal PD gain [-kp I, -kd I]")
     ap.add_argument("--no-figures", action="store_true")
-    ap.add_argument("--blas-threads", type=int, default=1,
+    ap.add_argument("--blas-threads", type=positive_int, default=1,
                     help="OpenBLAS threads (1 is fastest for these small factorizations)")
     a = ap.parse_args(argv)
     if a.blas_threads > 0:

@@ -14,8 +14,6 @@ amplitudes but the hydrogel's extension reference (10x would make v_z negative).
 
 from __future__ import annotations
 
-
-from softarm.cli_args import parser
 import json
 import logging
 import os
@@ -25,6 +23,7 @@ import time
 import numpy as np
 
 from softarm import metrics, presets
+from softarm.cli_args import parser
 from softarm.control import TrackingController, references
 from softarm.control.error_dynamics import bdf2_error_decay
 from softarm.reference import section

@@ -15,13 +15,14 @@ on the twin's virtual clock (under a minute).
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+from softarm.cli_args import in_range, parser, positive_float
 
 
 class McapRecorder:
@@ -53,13 +54,12 @@ def main(argv: list[str]) -> int:
     from softarm.experiments import silicone_arm as E
     from softarm.hardware.faults import Fault
 
-    ap = argparse.ArgumentParser(prog="softarm demo", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = parser("demo", __doc__)
     ap.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     ap.add_argument("--quick", action="store_true",
                     help="15 s per reference on the twin's virtual clock (under a minute)")
-    ap.add_argument("--duration", type=float, default=None, help="seconds per reference")
-    ap.add_argument("--rate", type=float, default=60.0, help="control rate [Hz] (60-120)")
+    ap.add_argument("--duration", type=positive_float, default=None, help="seconds per reference")
+    ap.add_argument("--rate", type=in_range(1.0, 1000.0), default=60.0, help="control rate [Hz] (60-120)")
     ap.add_argument("--seed", type=int, default=1, help="seed of the arm's mismatch draw")
     ap.add_argument("--plant", choices=["twin", "simulation"], default="twin",
                     help="twin (default) or the controller's own ideal model")

@@ -16,7 +16,6 @@ Writes figures and results.json to --out; prints tables (or, with --json, the re
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -29,6 +28,7 @@ from softarm.arms.hydrogel_sva import hydrogel_arm, sva_voltages_to_commands, sv
 from softarm.arms.sva import SVAForceModel
 from softarm.arms.sva_bench import SVALoadCellBench, record_step_tests
 from softarm.arms.sva_identification import coefficient_table, identify
+from softarm.cli_args import parser
 from softarm.reference import section
 
 REF = section("hydrogel_arm_ch3_2")
@@ -395,8 +395,7 @@ def _print_rows(title: str, rows: list[dict], keys: list[str]) -> None:
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="softarm reproduce hydrogel-arm", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = parser("reproduce hydrogel-arm", __doc__)
     ap.add_argument("--out", default="out/hydrogel_arm", help="output folder (figures, JSON)")
     ap.add_argument("--json", action="store_true", help="print the records as JSON")
     ap.add_argument("--quick", action="store_true",

@@ -9,7 +9,6 @@ theta in rad, rho and tip errors in mm).
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
@@ -19,6 +18,7 @@ import scipy.linalg as sla
 from scipy.signal import dlsim
 
 from softarm import metrics
+from softarm.cli_args import at_least, parser
 from softarm.manipulator import controllers, kinematics, payload, signals, tracking
 from softarm.manipulator.model import ManipulatorModel, printed_gains, printed_model_25mm
 from softarm.reference import section
@@ -424,14 +424,16 @@ def run(out: Path, draws: int = 20) -> list[dict]:
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="softarm reproduce manipulator", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = parser("reproduce manipulator", __doc__)
     ap.add_argument("--out", default="out/manipulator", help="output folder (figures, JSON)")
     ap.add_argument("--json", action="store_true", help="print the records as JSON")
-    ap.add_argument("--draws", type=int, default=20,
+    ap.add_argument("--draws", type=at_least(0), default=20,
                     help="draws per perturbation family in the robustness study (0: skip)")
+    ap.add_argument("--quick", action="store_true",
+                    help="a short run: 3 draws per perturbation family (unless --draws is given)")
     args = ap.parse_args(argv)
-    records = run(Path(args.out), draws=args.draws)
+    draws = 3 if args.quick and "--draws" not in argv else args.draws
+    records = run(Path(args.out), draws=draws)
     if args.json:
         print(json.dumps(records, indent=1))
         return 0

@@ -18,7 +18,6 @@ the reference's range (softarm.metrics.nrmse_percent).
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import threading
@@ -32,6 +31,7 @@ from softarm.arms import silicone as S
 from softarm.arms import silicone_references as SR
 from softarm.arms.perturbed_arm import GRAVITY, MarkerOffset, Mismatch, hanging_arm, rig_config
 from softarm.arms.segment_tracking import SegmentTrackingController
+from softarm.cli_args import at_least, in_range, parser, positive_float, positive_int
 from softarm.metrics import nrmse_percent
 
 COMPONENT = {"extension": 2, "bending_y": 1, "bending_x": 0}
@@ -510,19 +510,19 @@ def realtime_record(cases: list[CaseResult], rate_hz: float) -> dict:
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="softarm reproduce silicone-arm", description=__doc__)
+    ap = parser("reproduce silicone-arm", __doc__)
     ap.add_argument("--json", action="store_true", help="print flat JSON records only")
     ap.add_argument("--quick", action="store_true",
                     help="20 s per reference, twin on its virtual clock, 3 mismatch draws")
     ap.add_argument("--out", default="out/silicone_arm", help="figures folder")
-    ap.add_argument("--rate", type=float, default=60.0, help="control rate [Hz] (60-120)")
-    ap.add_argument("--draws", type=int, default=20, help="mismatch draws (default 20)")
+    ap.add_argument("--rate", type=in_range(1.0, 1000.0), default=60.0, help="control rate [Hz] (60-120)")
+    ap.add_argument("--draws", type=at_least(0), default=20, help="mismatch draws")
     ap.add_argument("--seed", type=int, default=12, help="seed of the mismatch draws")
-    ap.add_argument("--mismatch-duration", type=float, default=None,
+    ap.add_argument("--mismatch-duration", type=positive_float, default=None,
                     help="seconds per mismatch run (default: as the others, 100 s; 20 s --quick)")
     ap.add_argument("--skip", nargs="*", default=[], choices=["simulation", "twin", "mismatch"],
                     help="parts to leave out")
-    ap.add_argument("--jobs", type=int, default=2,
+    ap.add_argument("--jobs", type=positive_int, default=2,
                     help="mismatch runs at a time, in worker processes (default 2)")
     ap.add_argument("--no-figures", action="store_true")
     args = ap.parse_args(argv)

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-
-from softarm.cli_args import parser, port, positive_float, positive_int
 import json
 import signal
 import sys
 import threading
+
+from softarm.cli_args import parser, port, positive_float, positive_int
 
 
 def sim_devices_main(argv: list[str]) -> int:

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-
-from softarm.cli_args import in_range, parser, positive_float
 import json
 import os
 import shlex
 import sys
 import time
+
+from softarm.cli_args import in_range, parser, positive_float
 
 
 def main(argv: list[str]) -> int:

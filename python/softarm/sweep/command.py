@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-
-from softarm.cli_args import parser, positive_int
 import json
 import sys
+
+from softarm.cli_args import parser, positive_int
 
 
 def main(argv: list[str]) -> int:

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-
-from softarm.cli_args import parser, positive_float
 import json
 import signal
 import sys
 import threading
+
+from softarm.cli_args import parser, positive_float
 
 
 def _load_arm(spec: str | None):
