@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from softarm.reference import section
+from softarm.published import section
 from softarm.rod import Rod
 
 WATER_DENSITY = 1000.0  # rho_w [kg/m^3] of (3.22)

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from softarm.arms.sva import SVABank, SVAForceModel
-from softarm.reference import section
+from softarm.published import section
 
 SEC = section("hydrogel_arm_ch3_2")["sva_force_model_eq_3_31_3_32"]
 VOLTS = np.round(np.arange(1, 21) * SEC["voltage_resolution_V"], 2)  # 0.18 ... 3.6 V

@@ -8,7 +8,7 @@ import pytest
 from softarm.arms.sva import SVAForceModel
 from softarm.arms.sva_bench import SVALoadCellBench, record_step_tests
 from softarm.arms.sva_identification import coefficient_table, identify
-from softarm.reference import section
+from softarm.published import section
 
 SEC = section("hydrogel_arm_ch3_2")["sva_force_model_eq_3_31_3_32"]
 VOLTS = np.arange(1, 21) * SEC["voltage_resolution_V"]       # 20 steps of 0.18 V up to 3.6 V

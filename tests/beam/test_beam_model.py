@@ -14,7 +14,7 @@ from softarm.beam import (
 )
 from softarm.beam.model import _cantilever_beta_L
 from softarm.beam.regulator import beam_plant, settling_time, simulate_closed_loop
-from softarm.reference import section
+from softarm.published import section
 
 P = BeamParams.table_2_1()
 

@@ -6,7 +6,7 @@ import json
 import re
 
 from softarm.experiments import manipulator as exp
-from softarm.reference import section
+from softarm.published import section
 
 
 def test_reproduce_writes_figures_and_flat_records(tmp_path, capsys):

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from softarm.manipulator import kinematics as K
 from softarm.manipulator import signals
 from softarm.manipulator.model import model_9mm_borrowed, printed_model_25mm
-from softarm.reference import section
+from softarm.published import section
 
 REF = section("manipulator_2dof_ch2_2")
 

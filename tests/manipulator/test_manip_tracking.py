@@ -11,7 +11,7 @@ import pytest
 from softarm import metrics
 from softarm.manipulator import controllers, payload, signals, tracking
 from softarm.manipulator.model import model_9mm_borrowed, printed_gains, printed_model_25mm
-from softarm.reference import section
+from softarm.published import section
 from softarm.synthesis.observer import static_controller
 
 REF = section("manipulator_2dof_ch2_2")

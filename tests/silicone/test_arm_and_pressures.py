@@ -8,7 +8,7 @@ import pytest
 from softarm import pcc
 from softarm.arms import pressure_mapping as pm
 from softarm.arms import silicone as S
-from softarm.reference import section
+from softarm.published import section
 
 
 def test_readings_from_the_table():

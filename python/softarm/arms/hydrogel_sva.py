@@ -19,7 +19,7 @@ import numpy as np
 from softarm.actuators import ContractileElements
 from softarm.arms.sva import SVABank, SVAForceModel
 from softarm.presets import WATER_DENSITY, horizontal_base
-from softarm.reference import section
+from softarm.published import section
 from softarm.rod import Rod
 
 GRAVITY = (0.0, 0.0, -9.81)

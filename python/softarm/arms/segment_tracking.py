@@ -46,7 +46,7 @@ import numpy as np
 
 from softarm import pcc
 from softarm.arms.pressure_mapping import PressureAllocator
-from softarm.reference import section
+from softarm.published import section
 
 __all__ = ["SegmentTrackingController", "quaternions_xyzw_to_matrices"]
 

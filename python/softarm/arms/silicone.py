@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from softarm.reference import section
+from softarm.published import section
 from softarm.rod import Rod
 
 __all__ = ["DEFAULT_READING", "PRESSURE_RANGE_PA", "SiliconeGeometry", "geometry",

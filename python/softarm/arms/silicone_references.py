@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from softarm.reference import section
+from softarm.published import section
 
 __all__ = ["SegmentReference", "SegmentSample", "extension", "bending_y", "bending_x",
            "DEFORMATIONS", "OMEGA_RAD_S"]

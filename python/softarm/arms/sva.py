@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from softarm.reference import section
+from softarm.published import section
 
 V_MAX = 3.7  # [V] upper end of the operating range 25-32 deg C (Section 3.2.3)
 COEFFICIENTS = ("d11", "d12", "d21", "d22", "d31", "d32")

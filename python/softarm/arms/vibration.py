@@ -21,7 +21,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from softarm.arms.hydrogel_sva import backbone_rod, environment
-from softarm.reference import section
+from softarm.published import section
 from softarm.simulator import Simulator
 
 

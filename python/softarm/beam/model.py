@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from softarm.reference import section
+from softarm.published import section
 
 BOUNDARY_CONDITIONS = ("printed", "clamped_free", "pinned_guided")
 

@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from softarm.cli_args import at_least, in_range, parser, positive_float, positive_int
-from softarm.reference import section
+from softarm.published import section
 
 PUBLISHED_KEYS = {"algorithm_1": "algorithm_1", "algorithm_2": "algorithm_2",
                   "algorithm_3": "algorithm_3", "algorithm_1_pd_init": "algorithm_1",

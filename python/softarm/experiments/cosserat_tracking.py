@@ -26,7 +26,7 @@ from softarm import metrics, presets
 from softarm.cli_args import parser
 from softarm.control import TrackingController, references
 from softarm.control.error_dynamics import bdf2_error_decay
-from softarm.reference import section
+from softarm.published import section
 from softarm.simulator import ConvergenceError, Simulator
 
 G = (0.0, 0.0, -9.81)

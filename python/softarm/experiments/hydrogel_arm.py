@@ -29,7 +29,7 @@ from softarm.arms.sva import SVAForceModel
 from softarm.arms.sva_bench import SVALoadCellBench, record_step_tests
 from softarm.arms.sva_identification import coefficient_table, identify
 from softarm.cli_args import parser
-from softarm.reference import section
+from softarm.published import section
 
 REF = section("hydrogel_arm_ch3_2")
 SVA = REF["sva_force_model_eq_3_31_3_32"]

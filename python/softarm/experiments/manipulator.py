@@ -21,7 +21,7 @@ from softarm import metrics
 from softarm.cli_args import at_least, parser
 from softarm.manipulator import controllers, kinematics, payload, signals, tracking
 from softarm.manipulator.model import ManipulatorModel, printed_gains, printed_model_25mm
-from softarm.reference import section
+from softarm.published import section
 from softarm.sysid import subspace
 
 REF = section("manipulator_2dof_ch2_2")

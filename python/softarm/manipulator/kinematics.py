@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from softarm.reference import section
+from softarm.published import section
 
 _GEOM = section("manipulator_2dof_ch2_2")["geometry_mm"]
 _SVA = section("manipulator_2dof_ch2_2")["sva"]

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from softarm.manipulator import kinematics
-from softarm.reference import section
+from softarm.published import section
 
 _REF = section("manipulator_2dof_ch2_2")
 

@@ -136,7 +136,7 @@ def transport(ctrl: LTIController, shape: str = "ellipse", period_s: float = 60.
 
 def table_2_4_rows() -> list[dict]:
     """The published rows of Table 2.4 (trajectory, plate + load mass, gait period, dX)."""
-    from softarm.reference import section
+    from softarm.published import section
 
     return section("manipulator_2dof_ch2_2")["table_2_4_payload"]
 

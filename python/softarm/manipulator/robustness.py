@@ -107,7 +107,7 @@ def study(printed: ManipulatorModel, draws: int = 20, seed: int = 0,
     """
     if draws < 1:
         raise ValueError(f"draws must be >= 1, got {draws}")
-    from softarm.reference import section
+    from softarm.published import section
 
     published_nd = next(r["xy_NMAE_percent"] for r in
                         section("manipulator_2dof_ch2_2")["table_2_2_simulation_mm"]

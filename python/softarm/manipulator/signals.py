@@ -9,7 +9,7 @@ import re
 
 import numpy as np
 
-from softarm.reference import section
+from softarm.published import section
 
 _REF = section("manipulator_2dof_ch2_2")
 _TRAJ = _REF["reference_trajectory_eq_2_27"]

@@ -88,7 +88,7 @@ def figure(rows: list[dict], path: str) -> None:
 
     import matplotlib.pyplot as plt
 
-    from softarm.reference import section
+    from softarm.published import section
 
     ok = [r for r in rows if r.get("status") == "ok"]
     names = [c for c in CONTROLLERS if any(r["controller"] == c for r in ok)]

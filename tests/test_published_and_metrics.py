@@ -2,18 +2,18 @@ import json
 
 import numpy as np
 import pytest
-from softarm import metrics, reference
+from softarm import metrics, published
 
 
 def test_packaged_seed_values_match_shared(shared):
-    ours = reference.seed_values()
+    ours = published.seed_values()
     theirs = json.loads((shared / "reference" / "seed_values.json").read_text())
     assert ours == theirs
 
 
 def test_section_unknown_names_the_choices():
     with pytest.raises(KeyError, match="cosserat_tracking_ch3_1"):
-        reference.section("nope")
+        published.section("nope")
 
 
 def test_nrmse_of_known_signal():
