@@ -47,7 +47,7 @@ def cost(blocks: int, steps: int) -> list[dict]:
         a = SimulatedArm(soft_rod(40), [ch], dt=1e-3)
         a.simulator.tip_force = (0.05, 0.0, 0.0)
         if tension is not None:
-            a.simulator.core.set_actuator_tensions(0, np.full(4, tension))
+            a.simulator.native.set_actuator_tensions(0, np.full(4, tension))
         return a
 
     arms = {"actuators_skipped": arm(None), "actuators_in_integration": arm(1e-300),
@@ -61,7 +61,7 @@ def cost(blocks: int, steps: int) -> list[dict]:
                     a.apply({"c": [1e-300 / 2e-5] * 4})
                     a.advance(a.t + a.dt)
             else:
-                a.simulator.core.advance(steps)
+                a.simulator.native.advance(steps)
             per_step[name].append((time.perf_counter() - t0) / steps * 1e6)
     tips = {k: a.simulator.tip_position for k, a in arms.items()}
     same = max(np.linalg.norm(t - tips["actuators_skipped"]) for t in tips.values())

@@ -44,7 +44,7 @@ def machine() -> dict:
 def time_steps(sim: Simulator, steps: int, warmup: int = 50) -> dict:
     for _ in range(warmup):
         sim.step()
-    core = sim.core
+    core = sim.native
     ts = np.empty(steps)
     evals = passes = iters = 0
     for i in range(steps):

@@ -29,7 +29,7 @@ def _sim(N: int, dt: float) -> Simulator:
 
 def _time_core_advance(sim: Simulator, steps: int) -> tuple[float, int]:
     t0 = time.perf_counter()
-    evals = sim.core.advance(steps)
+    evals = sim.native.advance(steps)
     return time.perf_counter() - t0, int(evals)
 
 
@@ -92,7 +92,7 @@ def bench(N: int = 80, dt: float = 0.1, steps: int = 600, repeats: int = 7) -> l
     best = None
     for _ in range(repeats):
         sim = _sim(N, dt)
-        sim.core.reset(0.0)
+        sim.native.reset(0.0)
         evals = 0
         t0 = time.perf_counter()
         for i in range(1, steps + 1):

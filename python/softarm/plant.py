@@ -311,7 +311,7 @@ class SimulatedArm:
             raise ValueError(f"actuator {a.name!r}: span ends at {s1:g} m, beyond the rod's length "
                              f"{self.rod.length:g} m")
         _nodes_at(self.rod, [s0, s1], f"actuator {a.name!r}: span end")
-        core = self.simulator.core
+        core = self.simulator.native
         if not hasattr(core, "add_actuator"):  # pragma: no cover - only with an old build
             raise NotImplementedError("this build of softarm._core has no actuators; rebuild")
         self._index[a.name] = core.add_actuator(float(s0), float(s1),
@@ -323,7 +323,7 @@ class SimulatedArm:
             self.inputs[a.name] = a.rest_input()
             self.saturated[a.name] = np.zeros(a.n_elements, dtype=bool)
             self.tensions[a.name] = np.zeros(a.n_elements)
-            self.simulator.core.set_actuator_tensions(self._index[a.name], self.tensions[a.name])
+            self.simulator.native.set_actuator_tensions(self._index[a.name], self.tensions[a.name])
 
     def actuator(self, name: str) -> SegmentActuator:
         """The actuator called ``name`` (KeyError listing the known names otherwise)."""
@@ -372,7 +372,7 @@ class SimulatedArm:
             raise ValueError(f"until must be a finite time [s], got {until}")
         dt = self.dt
         n = int(np.ceil((until - self.t) / dt - 1e-3))
-        core = self.simulator.core
+        core = self.simulator.native
         for _ in range(max(n, 0)):
             for a in self.actuators:
                 T = a.tensions(self.inputs[a.name], dt)
@@ -389,7 +389,7 @@ class SimulatedArm:
         arm is then at rest. ``continuation_steps`` and ``options`` go to
         :meth:`softarm.simulator.Simulator.solve_static` (None: its default continuation); the
         actuators are raised with the other loads. Returns what that returns."""
-        core = self.simulator.core
+        core = self.simulator.native
         for a in self.actuators:
             T = a.tensions(self.inputs[a.name], np.inf)
             self.tensions[a.name] = T

@@ -383,8 +383,9 @@ class Simulator:
         return self._sim.last_report
 
     @property
-    def core(self):
-        """The underlying C++ simulator (for benchmarks and advanced use)."""
+    def native(self):
+        """The underlying C++ simulator, ``softarm._core.Simulator`` (for benchmarks and
+        advanced use; "core" names the compiled module itself)."""
         return self._sim
 
 

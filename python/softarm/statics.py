@@ -219,7 +219,7 @@ def resolution(sim) -> tuple[float, int]:
     model, N = sim.model, sim.rod.N
     ei = np.array([min(model.section(2 * j)["k_bt"][:2]) for j in range(N + 1)])
     ei = ei * getattr(sim, "_dim_scale", np.ones(N + 1)) ** 4
-    k = np.sqrt(np.linalg.norm(sim.core.n, axis=1) / ei)
+    k = np.sqrt(np.linalg.norm(sim.native.n, axis=1) / ei)
     kds = float(np.max(k)) * sim.rod.length / N
     return kds, int(np.ceil(kds * N / RESOLUTION_TARGET))
 
@@ -238,8 +238,8 @@ def _check_resolution(sim) -> None:
 def check(sim) -> tuple[StabilityReport, float]:
     """Stability report and clearance of the simulator's current (static) state."""
     sec, radius, ref = _sections(sim)
-    p, R = sim.core.p, sim.core.R
-    rep = stability(p, R, sim.rod.length / sim.rod.N, sec, ref, sim.core.n, sim.core.m)
+    p, R = sim.native.p, sim.native.R
+    rep = stability(p, R, sim.rod.length / sim.rod.N, sec, ref, sim.native.n, sim.native.m)
     return rep, self_intersection(p, radius, sim.rod.s)
 
 
@@ -275,7 +275,7 @@ def solve_static(sim, continuation_steps: int | None = None, *, check_stability:
         raise ValueError(f"min_step must be in (0, 1), got {min_step}")
     if not (np.isfinite(imperfection) and imperfection > 0):
         raise ValueError(f"imperfection must be a positive fraction of the load, got {imperfection}")
-    core = sim.core
+    core = sim.native
     counters = _Counters()
     if core.n_terms > 0:
         # A per-node term (the tracking controller) sets its own loads: raising the environment
@@ -350,7 +350,7 @@ def solve_static(sim, continuation_steps: int | None = None, *, check_stability:
 def _follow_mode(sim, srep: StabilityReport, size: float, counters: _Counters,
                  max_rotation: float, min_step: float) -> None:
     """Load the rod again with an imperfection load along the unstable mode, then remove it."""
-    rod, core = sim.rod, sim.core
+    rod, core = sim.rod, sim.native
     sec, _, _ = _sections(sim)
     N, ds = rod.N, rod.length / rod.N
     f_user, l_user = sim._distributed_loads()

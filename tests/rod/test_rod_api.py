@@ -133,7 +133,7 @@ def test_jacobian_options_agree_and_bad_name_is_rejected():
                         gravity=(-9.81, 0.0, 0.0), tip_mass=0.02)
         sim.run(n_steps=100)
         tips.append(sim.tip_position)
-        rep = sim.core.last_report
+        rep = sim.native.last_report
         if jac == "fresh":
             assert rep["lane_passes"] >= 1  # the difference Jacobian comes from lane passes
     np.testing.assert_allclose(tips[0], tips[1], atol=1e-8)

@@ -133,7 +133,7 @@ def test_negative_drag_is_rejected():
         with pytest.raises(ValueError, match="drag"):
             sim.drag = C
     with pytest.raises(ValueError, match="drag"):
-        sim.core.drag = -np.eye(3)
+        sim.native.drag = -np.eye(3)
 
 
 def test_duration_must_be_a_multiple_of_dt():
@@ -149,10 +149,10 @@ def test_duration_must_be_a_multiple_of_dt():
 def test_static_solve_beyond_the_turn_bound_is_not_committed():
     sim = Simulator(validation.hanging_soft_arm(20, E=2e4), dt=1e-3, gravity=(0, 0, -9.81))
     p0 = sim.p.copy()
-    rep, _ = sim.core.solve_static_at(1.0, np.zeros(6), 0.05)
+    rep, _ = sim.native.solve_static_at(1.0, np.zeros(6), 0.05)
     assert rep["turn"] > 0.05  # the full load bends it by far more (or does not converge)
     np.testing.assert_array_equal(sim.p, p0)  # the straight rod is still the state
-    rep, _ = sim.core.solve_static_at(1e-4, np.zeros(6), 0.05)
+    rep, _ = sim.native.solve_static_at(1e-4, np.zeros(6), 0.05)
     assert rep["converged"] and rep["turn"] < 0.05
     assert not np.array_equal(sim.p, p0)  # a small step within the bound is committed
 

@@ -114,7 +114,7 @@ class TrackingController:
         self.n_nodes = nn
         self.segments = segment_of_nodes(nn, n_segments)
         self.n_segments = n_segments
-        self._c = core.TrackingController(sim.core, law, feedforward)
+        self._c = core.TrackingController(sim.native, law, feedforward)
         sim.attach(self)  # the C++ simulator holds a pointer to the term
         self._area0 = sim.rod.area()
         self.set_gains(v1=v1, p1=p1, v2=v2, p2=p2)
@@ -197,7 +197,7 @@ class TrackingController:
             mask = self.active
             self._c.active = np.zeros(self.n_nodes)
             try:
-                self.sim.core.reset(self.sim.time)
+                self.sim.native.reset(self.sim.time)
             finally:
                 self._c.active = mask
 

@@ -301,7 +301,7 @@ def sweep_study(out: str, quick: bool, figures: bool) -> list[dict]:
                        "dt_s": dt, "density_kg_m3": rho, "duration_s": duration}
                 t0 = time.perf_counter()
                 try:
-                    sim.core.advance(round(duration / dt))
+                    sim.native.advance(round(duration / dt))
                     records.append({**rec, "converged": True, "wall_time_s": time.perf_counter() - t0})
                 except ConvergenceError as exc:
                     records.append({**rec, "converged": False, "diverged_at_s": sim.time,
