@@ -56,15 +56,6 @@ def silicone_table_3_1_literal(tapered: bool = True, N: int | None = None, **kw)
     return _table_3_1_arm("silicone", 10.0, tapered, N, kw)
 
 
-def silicone_segment(segments: int = 1, N: int = 40, tau: float = 0.0, **kw) -> Rod:
-    """The silicone segment of Table 3.4 (r0 5.3 cm, L0 18.5 cm, E 0.28 MPa, G 0.1 MPa,
-    rho 792.8 kg/m^3); ``segments`` stacks identical segments (the arm has 2)."""
-    t = section("silicone_arm_ch3_3")["table_3_4"]
-    args = {"E": t["E_Pa"], "G": t["G_Pa"], "density": t["rho_kg_m3"], "tau": tau}
-    args.update(kw)
-    return Rod(length=segments * t["L0_m"], N=N, radius=t["r0_m"], **args)
-
-
 def steel_cantilever(N: int = 40, **kw) -> Rod:
     """The steel benchmark of shared/DESIGN.md 3.1: E 200 GPa, r 1 mm, L 0.5 m, rho 8000 kg/m^3
     (Poisson 0.3). Used with a 20 g tip mass released under gravity."""

@@ -110,7 +110,7 @@ def test_too_few_intervals_are_rejected(N):
 
 
 @pytest.mark.parametrize("make", [presets.hydrogel_arm, presets.silicone_table_3_1_literal,
-                                  presets.silicone_segment, presets.steel_cantilever])
+                                  presets.steel_cantilever])
 def test_presets_reject_N_zero(make):
     with pytest.raises(ValueError, match="N .*>= 4"):
         make(N=0)

@@ -61,12 +61,6 @@ class ManipulatorModel:
     def n_states(self) -> int:
         return self.A.shape[0]
 
-    def as_control(self):
-        """The model as a ``control.StateSpace`` (continuous time)."""
-        import control
-
-        return control.ss(self.A, self.B, self.C, self.D)
-
     def tip_to_output(self, x_mm, y_mm) -> np.ndarray:
         """Tip path (x, y) in mm -> model outputs (theta - theta0 [rad], rho - rho0 [mm]).
 
