@@ -8,44 +8,15 @@
 #include <cmath>
 #include <string>
 
+#include "arrays.hpp"
 #include "softarm/controller.hpp"
 
 namespace nb = nanobind;
 using namespace nb::literals;
 using namespace softarm;
+using namespace softarm::bindings;
 
 namespace {
-
-using Rows3 = nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
-using Vec1 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
-
-nb::ndarray<nb::numpy, double> rows(const std::vector<Vec3>& a) {
-  double* buf = new double[a.size() * 3];
-  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<double*>(p); });
-  for (size_t i = 0; i < a.size(); ++i)
-    for (int c = 0; c < 3; ++c) buf[3 * i + c] = a[i][c];
-  size_t shape[2] = {a.size(), 3};
-  return nb::ndarray<nb::numpy, double>(buf, 2, shape, owner);
-}
-
-nb::ndarray<nb::numpy, double> vals(const std::vector<double>& a) {
-  double* buf = new double[a.size()];
-  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<double*>(p); });
-  for (size_t i = 0; i < a.size(); ++i) buf[i] = a[i];
-  size_t shape[1] = {a.size()};
-  return nb::ndarray<nb::numpy, double>(buf, 1, shape, owner);
-}
-
-void load_rows(const char* name, const Rows3& a, std::vector<Vec3>& dst) {
-  if (a.shape(0) != dst.size() || a.shape(1) != 3)
-    throw InvalidArgument(std::string(name) + " must have shape (N+1, 3) = (" + std::to_string(dst.size()) +
-                          ", 3), got (" + std::to_string(a.shape(0)) + ", " + std::to_string(a.shape(1)) + ")");
-  const double* d = a.data();
-  for (size_t i = 0; i < dst.size(); ++i)
-    if (!(std::isfinite(d[3 * i]) && std::isfinite(d[3 * i + 1]) && std::isfinite(d[3 * i + 2])))
-      throw InvalidArgument(std::string(name) + " contains NaN or inf at node " + std::to_string(i));
-  for (size_t i = 0; i < dst.size(); ++i) dst[i] = Vec3(d[3 * i], d[3 * i + 1], d[3 * i + 2]);
-}
 
 void load_vals(const char* name, const Vec1& a, std::vector<double>& dst, bool nonneg) {
   if (a.shape(0) != dst.size())
@@ -85,12 +56,12 @@ void bind_controller(nb::module_& m) {
       .def("set_reference", [](TrackingController& c, Rows3 v, Rows3 u, Rows3 v_t, Rows3 v_tt, Rows3 u_t,
                                Rows3 u_tt) {
         TrackingReference& r = c.reference();
-        load_rows("v_ref", v, r.v);
-        load_rows("u_ref", u, r.u);
-        load_rows("v_ref_t", v_t, r.v_t);
-        load_rows("v_ref_tt", v_tt, r.v_tt);
-        load_rows("u_ref_t", u_t, r.u_t);
-        load_rows("u_ref_tt", u_tt, r.u_tt);
+        copy_rows("v_ref", v, r.v);
+        copy_rows("u_ref", u, r.u);
+        copy_rows("v_ref_t", v_t, r.v_t);
+        copy_rows("v_ref_tt", v_tt, r.v_tt);
+        copy_rows("u_ref_t", u_t, r.u_t);
+        copy_rows("u_ref_tt", u_tt, r.u_tt);
       }, "v"_a, "u"_a, "v_t"_a, "v_tt"_a, "u_t"_a, "u_tt"_a,
          "Reference strains at the nodes for the next step, each (N+1, 3), local frame.")
       .def("prepare_static", &TrackingController::prepare_static,
@@ -101,21 +72,21 @@ void bind_controller(nb::module_& m) {
       .def_prop_rw("feedforward", [](const TrackingController& c) {
         return std::string(c.feedforward == Feedforward::Bdf ? "bdf" : "analytic");
       }, [](TrackingController& c, const std::string& s) { c.feedforward = parse_ff(s); })
-      .def_prop_rw("v1", [](const TrackingController& c) { return vals(c.v1); },
+      .def_prop_rw("v1", [](const TrackingController& c) { return scalars(c.v1); },
                    [](TrackingController& c, Vec1 a) { load_vals("v1", a, c.v1, true); }, nb::rv_policy::move)
-      .def_prop_rw("p1", [](const TrackingController& c) { return vals(c.p1); },
+      .def_prop_rw("p1", [](const TrackingController& c) { return scalars(c.p1); },
                    [](TrackingController& c, Vec1 a) { load_vals("p1", a, c.p1, true); }, nb::rv_policy::move)
-      .def_prop_rw("v2", [](const TrackingController& c) { return vals(c.v2); },
+      .def_prop_rw("v2", [](const TrackingController& c) { return scalars(c.v2); },
                    [](TrackingController& c, Vec1 a) { load_vals("v2", a, c.v2, true); }, nb::rv_policy::move)
-      .def_prop_rw("p2", [](const TrackingController& c) { return vals(c.p2); },
+      .def_prop_rw("p2", [](const TrackingController& c) { return scalars(c.p2); },
                    [](TrackingController& c, Vec1 a) { load_vals("p2", a, c.p2, true); }, nb::rv_policy::move)
-      .def_prop_rw("active", [](const TrackingController& c) { return vals(c.active); },
+      .def_prop_rw("active", [](const TrackingController& c) { return scalars(c.active); },
                    [](TrackingController& c, Vec1 a) { load_vals("active", a, c.active, true); },
                    nb::rv_policy::move)
-      .def_prop_ro("f_a", [](const TrackingController& c) { return rows(c.f_a); }, nb::rv_policy::move)
-      .def_prop_ro("l_a", [](const TrackingController& c) { return rows(c.l_a); }, nb::rv_policy::move)
-      .def_prop_ro("v_cmd", [](const TrackingController& c) { return rows(c.v_cmd); }, nb::rv_policy::move)
-      .def_prop_ro("u_cmd", [](const TrackingController& c) { return rows(c.u_cmd); }, nb::rv_policy::move)
+      .def_prop_ro("f_a", [](const TrackingController& c) { return vec_rows(c.f_a); }, nb::rv_policy::move)
+      .def_prop_ro("l_a", [](const TrackingController& c) { return vec_rows(c.l_a); }, nb::rv_policy::move)
+      .def_prop_ro("v_cmd", [](const TrackingController& c) { return vec_rows(c.v_cmd); }, nb::rv_policy::move)
+      .def_prop_ro("u_cmd", [](const TrackingController& c) { return vec_rows(c.u_cmd); }, nb::rv_policy::move)
       .def_prop_ro("tip_force", [](const TrackingController& c) { return c.tip_force; })
       .def_prop_ro("tip_moment", [](const TrackingController& c) { return c.tip_moment; })
       .def("closed_loop_gains", [](const TrackingController& c, int j) {

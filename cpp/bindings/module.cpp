@@ -8,71 +8,18 @@
 #include <cmath>
 #include <string>
 
+#include "arrays.hpp"
 #include "softarm/auto_solver.hpp"
 #include "softarm/stepper.hpp"
 
 namespace nb = nanobind;
 using namespace nb::literals;
 using namespace softarm;
+using namespace softarm::bindings;
 
 void bind_controller(nb::module_& m);  // cpp/bindings/controller.cpp
 
 namespace {
-
-using Rows3 = nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
-using Vec1 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
-
-template <int C>
-nb::ndarray<nb::numpy, double> new_array(size_t rows, std::initializer_list<size_t> shape, double** out) {
-  size_t n = rows * C;
-  double* buf = new double[n];
-  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<double*>(p); });
-  *out = buf;
-  return nb::ndarray<nb::numpy, double>(buf, shape.size(), shape.begin(), owner);
-}
-
-nb::ndarray<nb::numpy, double> vec_rows(const std::vector<Vec3>& a) {
-  double* buf;
-  auto arr = new_array<3>(a.size(), {a.size(), 3}, &buf);
-  for (size_t i = 0; i < a.size(); ++i)
-    for (int c = 0; c < 3; ++c) buf[3 * i + c] = a[i][c];
-  return arr;
-}
-
-nb::ndarray<nb::numpy, double> mat_rows(const std::vector<Mat3>& a) {
-  double* buf;
-  auto arr = new_array<9>(a.size(), {a.size(), 3, 3}, &buf);
-  for (size_t i = 0; i < a.size(); ++i)
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) buf[9 * i + 3 * r + c] = a[i](r, c);
-  return arr;
-}
-
-std::vector<Vec3> to_vec_rows(const char* name, const Rows3& a, size_t rows) {
-  if (a.shape(0) != rows || a.shape(1) != 3)
-    throw InvalidArgument(std::string(name) + " must have shape (" + std::to_string(rows) +
-                          ", 3), got (" + std::to_string(a.shape(0)) + ", " +
-                          std::to_string(a.shape(1)) + ")");
-  std::vector<Vec3> out(rows);
-  const double* d = a.data();
-  for (size_t i = 0; i < rows; ++i) {
-    out[i] = Vec3(d[3 * i], d[3 * i + 1], d[3 * i + 2]);
-    if (!out[i].allFinite()) throw InvalidArgument(std::string(name) + " contains NaN or inf");
-  }
-  return out;
-}
-
-void copy_rows(const char* name, const Rows3& a, std::vector<Vec3>& dst) {
-  if (a.shape(0) != dst.size() || a.shape(1) != 3)
-    throw InvalidArgument(std::string(name) + " must have shape (N+1, 3) = (" +
-                          std::to_string(dst.size()) + ", 3)");
-  const double* d = a.data();
-  for (size_t i = 0; i < dst.size(); ++i) {
-    Vec3 v(d[3 * i], d[3 * i + 1], d[3 * i + 2]);
-    if (!v.allFinite()) throw InvalidArgument(std::string(name) + " contains NaN or inf");
-    dst[i] = v;
-  }
-}
 
 Vec3 finite3(const char* name, const Vec3& v) {
   if (!v.allFinite()) throw InvalidArgument(std::string(name) + " must be finite");
