@@ -239,6 +239,14 @@ NB_MODULE(_core, m) {
                    [](Simulator& s, const Vec3& f) { s.workspace().tip.force = finite3("tip_force", f); })
       .def_prop_rw("tip_moment", [](Simulator& s) { return s.workspace().tip.moment; },
                    [](Simulator& s, const Vec3& f) { s.workspace().tip.moment = finite3("tip_moment", f); })
+      .def_prop_rw("tip_follower_force", [](Simulator& s) { return s.workspace().tip.follower_force; },
+                   [](Simulator& s, const Vec3& f) {
+                     s.workspace().tip.follower_force = finite3("tip_follower_force", f);
+                   })
+      .def_prop_rw("tip_follower_moment", [](Simulator& s) { return s.workspace().tip.follower_moment; },
+                   [](Simulator& s, const Vec3& f) {
+                     s.workspace().tip.follower_moment = finite3("tip_follower_moment", f);
+                   })
       .def_prop_rw("tip_mass", [](Simulator& s) { return s.workspace().tip.mass; },
                    [](Simulator& s, double mtip) {
                      if (!(std::isfinite(mtip) && mtip >= 0)) throw InvalidArgument("tip_mass must be >= 0 [kg]");

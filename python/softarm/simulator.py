@@ -15,21 +15,38 @@ from dataclasses import dataclass
 import numpy as np
 
 from softarm._native import ConvergenceError, core
+from softarm.recorded import Recorded
 from softarm.rod import Rod
 
-__all__ = ["ConvergenceError", "Simulator", "Trajectory"]
+__all__ = ["ConvergenceError", "Simulator", "Trajectory", "quaternion_wxyz"]
 
 _FIELDS = ("p", "R", "v", "u", "q", "w", "n", "m")
 
 
 @dataclass
-class Trajectory:
-    """Recorded states. ``t`` has shape (T,); vector fields (T, N+1, 3); ``R`` (T, N+1, 3, 3)."""
+class Trajectory(Recorded):
+    """Recorded states. ``t`` has shape (T,); vector fields (T, N+1, 3); ``R`` (T, N+1, 3, 3).
+    ``save`` / ``load`` (.npz, .h5) and ``plot`` come from :class:`softarm.recorded.Recorded`."""
 
     t: np.ndarray
     fields: dict[str, np.ndarray]
     kinetic_energy: np.ndarray
     elastic_energy: np.ndarray
+
+    def _arrays(self) -> dict:
+        return {"t": self.t, **self.fields, "kinetic_energy": self.kinetic_energy,
+                "elastic_energy": self.elastic_energy}
+
+    @classmethod
+    def _from_arrays(cls, d: dict) -> Trajectory:
+        d = dict(d)
+        t, ke, ee = d.pop("t"), d.pop("kinetic_energy"), d.pop("elastic_energy")
+        return cls(t=t, fields=d, kinetic_energy=ke, elastic_energy=ee)
+
+    @property
+    def tip_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Tip positions [m] (T, 3) and quaternions (w, x, y, z) (T, 4), if R was recorded."""
+        return self.tip_position, quaternion_wxyz(self.fields["R"][:, -1])
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.fields[name]
@@ -200,6 +217,25 @@ class Simulator:
     def tip_moment(self, m) -> None:
         self._sim.tip_moment = _vec3("tip_moment", m)
 
+    @property
+    def tip_follower_force(self) -> np.ndarray:
+        """Follower force at the free end [N] in the tip's local frame (it turns with the tip,
+        as a distal actuator's would): adds R(L) F to n(L)."""
+        return np.asarray(self._sim.tip_follower_force)
+
+    @tip_follower_force.setter
+    def tip_follower_force(self, f) -> None:
+        self._sim.tip_follower_force = _vec3("tip_follower_force", f)
+
+    @property
+    def tip_follower_moment(self) -> np.ndarray:
+        """Follower moment at the free end [N m] in the tip's local frame: adds R(L) M to m(L)."""
+        return np.asarray(self._sim.tip_follower_moment)
+
+    @tip_follower_moment.setter
+    def tip_follower_moment(self, m) -> None:
+        self._sim.tip_follower_moment = _vec3("tip_follower_moment", m)
+
     # ----- per-node terms --------------------------------------------------------------------
     def attach(self, term) -> None:
         """Keep ``term`` (a per-node law evaluated inside the arc-length integration, e.g. a
@@ -361,6 +397,12 @@ class Simulator:
         return self._sim.R[-1]
 
     @property
+    def tip_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """(p(L) [m] (3,), unit quaternion of R(L) (4,) in the package's order (w, x, y, z),
+        w >= 0)."""
+        return self.tip_position, quaternion_wxyz(self.tip_rotation)
+
+    @property
     def kinetic_energy(self) -> float:
         """Kinetic energy [J] (rod and tip mass)."""
         return self._sim.kinetic_energy
@@ -387,6 +429,17 @@ class Simulator:
         """The underlying C++ simulator, ``softarm._core.Simulator`` (for benchmarks and
         advanced use; "core" names the compiled module itself)."""
         return self._sim
+
+
+def quaternion_wxyz(R) -> np.ndarray:
+    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (3, 3) or a stack (..., 3, 3)."""
+    from scipy.spatial.transform import Rotation
+
+    R = np.asarray(R, dtype=float)
+    q = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat()      # scipy: (x, y, z, w)
+    q = np.concatenate([q[:, 3:], q[:, :3]], axis=1)
+    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
+    return q.reshape(R.shape[:-2] + (4,))
 
 
 def _vec3(name: str, value) -> np.ndarray:
