@@ -10,6 +10,8 @@ theta in rad, rho and tip errors in mm).
 from __future__ import annotations
 
 import json
+import logging
+import textwrap
 import time
 from pathlib import Path
 
@@ -381,12 +383,28 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def _print_table(title: str, rows: list[dict], keys: list[str]) -> None:
-    print(f"\n{title}")
+def _print_table(title: str, rows: list[dict], keys: list[str], width: int = 100) -> None:
+    """A table when it fits ``width`` columns; otherwise one block per row (its first column,
+    then "key = value" pairs wrapped to ``width``)."""
+    print()
+    print("\n".join(textwrap.wrap(title, width)))
     widths = [max(len(k), *(len(_fmt(r.get(k, ""))) for r in rows)) for k in keys]
-    print("  ".join(k.ljust(w) for k, w in zip(keys, widths, strict=True)))
+    if sum(widths) + 2 * (len(keys) - 1) <= width:
+        print("  ".join(k.ljust(w) for k, w in zip(keys, widths, strict=True)))
+        for r in rows:
+            print("  ".join(_fmt(r.get(k, "")).ljust(w) for k, w in zip(keys, widths, strict=True)))
+        return
     for r in rows:
-        print("  ".join(_fmt(r.get(k, "")).ljust(w) for k, w in zip(keys, widths, strict=True)))
+        print(f"- {keys[0]} = {_fmt(r.get(keys[0], ''))}")
+        line = ""
+        for k in keys[1:]:
+            pair = f"{k} = {_fmt(r.get(k, ''))}"
+            if line and len(line) + 3 + len(pair) > width - 4:
+                print("    " + line)
+                line = ""
+            line = f"{line}   {pair}" if line else pair
+        if line:
+            print("    " + line)
 
 
 def run(out: Path, draws: int = 20) -> list[dict]:
@@ -394,8 +412,11 @@ def run(out: Path, draws: int = 20) -> list[dict]:
     robustness study; 0 skips it)."""
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    log = logging.getLogger(__name__).info
     model = printed_model_25mm()
+    log("[manipulator] identification from a simulated record (MOESP) ...")
     ident_row, ident = _identification(20.0)
+    log("[manipulator] controllers and Table 2.2 ...")
     lmi_ctrl, sof_res = controllers.lmi_hinf(model)
     pi_ctrl, pi_res = controllers.hinf_pi(model)
     ctrls = [(controllers.printed_hinf(), "hinf_printed", "Hinf"),
@@ -408,6 +429,7 @@ def run(out: Path, draws: int = 20) -> list[dict]:
     rows22, runs = _table_22(model, ctrls, ident["model"])
     records = rows22 + _loop_analysis(model, sof_res) + _lmi_rows(model, sof_res, pi_res)
     records.append(ident_row)
+    log("[manipulator] Table 2.3 paths, Table 2.4 payload, the sampled loop ...")
     records += _other_paths_rows(model)
     rows24, traces = _payload_rows()
     records += rows24
@@ -415,6 +437,7 @@ def run(out: Path, draws: int = 20) -> list[dict]:
     if draws > 0:
         from softarm.manipulator.robustness import study
 
+        log(f"[manipulator] robustness study, {draws} draws per perturbation family ...")
         records += study(model, draws=draws)
     figs = [_fig_workspace(out), _fig_simulation(out, ident, runs), _fig_payload(out, traces)]
     records.append({"table": "run", "figures": ", ".join(str(f) for f in figs),
@@ -481,6 +504,8 @@ def main(argv: list[str]) -> int:
                       "nmae_p90_percent", "unstable_draws", "error_gain_ref_freq_median",
                       "published_hinf_xy_nmae_percent"])
     run_row = by("run")[0]
-    print(f"\nfigures: {run_row['figures']}\nwall time {run_row['wall_time_s']:.1f} s; "
-          f"records in {Path(args.out) / 'results.json'}")
+    print("\nfigures:")
+    for fig in run_row["figures"].split(", "):
+        print(f"  {fig}")
+    print(f"wall time {run_row['wall_time_s']:.1f} s; records in {Path(args.out) / 'results.json'}")
     return 0
