@@ -223,7 +223,7 @@ def test_rig_files_are_strict_and_the_example_is_the_default():
 
 
 def test_twin_check_cli_prints_the_record():
-    env = dict(os.environ, PYTHONPATH=str(REPO / "python"))
+    env = dict(os.environ)  # the installed package, as a user runs it
     p = subprocess.run([sys.executable, "-m", "softarm.cli", "twin", "--check", "--json",
                         "--duration", "2"], capture_output=True, text=True, env=env, timeout=120)
     assert p.returncode == 0, p.stderr
@@ -238,7 +238,7 @@ def test_rigarm_reaches_a_twin_in_another_process_by_its_addresses():
     import select
     import time
 
-    env = dict(os.environ, PYTHONPATH=str(REPO / "python"))
+    env = dict(os.environ)  # the installed package, as a user runs it
     p = subprocess.Popen([sys.executable, "-m", "softarm.cli", "twin", "--clock", "virtual",
                           "--duration", "60"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          env=env)

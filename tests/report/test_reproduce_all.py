@@ -8,6 +8,7 @@ SOFTARM_REPORT_DIR to a folder that holds a finished report to check that one in
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -95,8 +96,10 @@ def test_report_values_equal_each_sections_json_records(report_dir):
         for c in mine:
             rec = records[c["record_index"]]
             assert c["published"] == rec[c["published_key"]]
-            assert c["ours"] == rec[c["ours_key"]] or (c["ours"] is None and not isinstance(
-                rec[c["ours_key"]], (int, float)))
+            ours = rec[c["ours_key"]]
+            # JSON has no inf or NaN: the report stores a non-finite or non-numeric value as null
+            finite = isinstance(ours, (int, float)) and math.isfinite(ours)
+            assert c["ours"] == ours if finite else c["ours"] is None, (c, ours)
             assert repr(float(c["published"])) in cells
             if c["ours"] is not None:
                 assert repr(float(c["ours"])) in cells
