@@ -1,6 +1,8 @@
 // Decentralized inverse-dynamics configuration tracking, (3.10)-(3.19); see controller.hpp.
 #include "softarm/controller.hpp"
 
+#include <algorithm>
+
 namespace softarm {
 
 void TrackingReference::resize(int nn) {
@@ -241,9 +243,13 @@ int TrackingController::interval_of(int k, int record_node) const {
   // Interval whose piecewise-linear N^d, M^d this RK4 stage belongs to: the first stage of
   // interval j is the node evaluation of node j (record_node >= 0); the last stage of
   // interval j - 1 is node j with record_node = -1.
+  // Node 0 has no interval before it: the collocation solvers evaluate a node's rate without
+  // recording (record_node = -1) in their difference Jacobians, also at node 0 (found by
+  // AddressSanitizer: interval -1 read out of bounds).
   const int j = k / 2;
   if (k & 1) return j;
-  return (record_node >= 0 && j < nn_ - 1) ? j : j - 1;
+  const int iv = (record_node >= 0 && j < nn_ - 1) ? j : j - 1;
+  return std::clamp(iv, 0, nn_ - 2);
 }
 
 bool TrackingController::wrench_derivative(const PointKinematics& pk, int record_node, Vec3& n_s,
