@@ -31,6 +31,8 @@ def arc_tip(k, eps, length):
 
 @pytest.mark.parametrize("solver", ["shooting", "multiple_shooting"])
 def test_chamber_bends_into_the_moment_balance_arc(solver):
+    """Errata E7: the chamber force's moment about the section centroid, p A r (printed (3.35)
+    takes it about the global origin, which would depend on where the rod is)."""
     r, area = 0.005, 2e-5
     p = 5.0 * E * I / (area * r)  # one radian over the rod
     ch = PneumaticChambers("c", (0.0, L), [[r, 0.0]], area, pressure_range=(0, 1e6))
@@ -75,6 +77,8 @@ def test_contractile_element_bends_the_other_way():
 
 
 def test_partial_span_leaves_the_rest_straight():
+    """Errata E13: a chamber is an internal load over its span (the printed (3.35) adds the force
+    p A to a force per length everywhere): outside the span the rod carries nothing of it."""
     N, r, area, p = 20, 0.005, 2e-5, 2e5
     ch = PneumaticChambers("c", (0.0, L / 2), [[r, 0.0]], area, pressure_range=(0, 1e6))
     arm = SimulatedArm(rod(N), [ch], dt=1e-3)
