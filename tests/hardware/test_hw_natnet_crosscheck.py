@@ -14,7 +14,6 @@ import time
 
 import pytest
 from softarm.hardware.drivers.natnet_client import NatNetClient
-from softarm.hardware.wire import natnet_codec as nn
 from softarm.hardware.sim.motive_sim import MotiveSimServer, pcc_arm_source
 
 natnet_ext = pytest.importorskip("natnet", reason="independent client: pip install natnet==0.3.0")

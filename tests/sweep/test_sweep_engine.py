@@ -19,7 +19,7 @@ import pytest
 pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
-from softarm.sweep import expand, read_parquet, run_sweep, spec_from_dict, task_key, task_seed  # noqa: E402
+from softarm.sweep import read_parquet, run_sweep, spec_from_dict, task_key, task_seed  # noqa: E402
 from softarm.sweep.spec import SpecError  # noqa: E402
 from softarm.sweep.store import ResultStore  # noqa: E402
 
@@ -152,7 +152,6 @@ def test_small_sweep_on_a_local_cluster_records_a_failing_task(tmp_path):
 
 
 def test_a_worker_killed_mid_sweep_loses_no_task(tmp_path):
-    from distributed import Client
 
     from softarm.sweep.cluster import connect
 

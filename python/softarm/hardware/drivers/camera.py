@@ -14,7 +14,6 @@ frames (white background, black disk) and serves them as MJPEG over HTTP on 127.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
