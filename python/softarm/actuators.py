@@ -27,6 +27,7 @@ element at the same offset bends it towards itself.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Any
 
@@ -45,7 +46,7 @@ def _finite_pair(owner: str, name: str, value) -> tuple[float, float]:
     return lo, hi
 
 
-class SegmentActuator:
+class SegmentActuator(ABC):
     """Common part of the actuators: name, span, element offsets and the static wrench map.
 
     Subclasses define the input (its range and units) and :meth:`tensions`, the signed axial
@@ -81,8 +82,9 @@ class SegmentActuator:
         return self.offsets.shape[0]
 
     @property
-    def input_range(self) -> tuple[float, float]:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def input_range(self) -> tuple[float, float]:
+        """(low, high) of each element's input, in the input's SI unit."""
 
     def __repr__(self) -> str:
         lo, hi = self.input_range
@@ -129,9 +131,9 @@ class SegmentActuator:
         lo, hi = self.input_range
         return np.full(self.n_elements, min(max(0.0, lo), hi))
 
-    def tensions(self, inputs, dt: float) -> np.ndarray:  # pragma: no cover - abstract
+    @abstractmethod
+    def tensions(self, inputs, dt: float) -> np.ndarray:
         """Signed axial element forces (k,) [N] over the next ``dt`` [s]: > 0 pulls, < 0 pushes."""
-        raise NotImplementedError
 
     def reset(self) -> None:
         """Forget any internal state (of a force model)."""
@@ -153,9 +155,9 @@ class SegmentActuator:
         fz, mx, my = self._levers() @ T
         return np.array([0.0, 0.0, fz]), np.array([mx, my, 0.0])
 
-    def wrench(self, inputs) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - abstract
+    @abstractmethod
+    def wrench(self, inputs) -> tuple[np.ndarray, np.ndarray]:
         """Exact static map: inputs (k,) -> (force_local (3,) [N], moment_local (3,) [N m])."""
-        raise NotImplementedError
 
 
 class PneumaticChambers(SegmentActuator):

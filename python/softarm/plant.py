@@ -313,7 +313,8 @@ class SimulatedArm:
         _nodes_at(self.rod, [s0, s1], f"actuator {a.name!r}: span end")
         core = self.simulator.native
         if not hasattr(core, "add_actuator"):  # pragma: no cover - only with an old build
-            raise NotImplementedError("this build of softarm._core has no actuators; rebuild")
+            raise RuntimeError("this build of softarm._core predates actuators; rebuild it "
+                               "('pip install .' or ./dev setup)")
         self._index[a.name] = core.add_actuator(float(s0), float(s1),
                                                 np.ascontiguousarray(a.offsets))
         self.actuators.append(a)

@@ -9,6 +9,7 @@ record, with MCAP as well.
 from __future__ import annotations
 
 import os
+from abc import ABC, abstractmethod
 from pathlib import Path
 
 import numpy as np
@@ -16,16 +17,18 @@ import numpy as np
 __all__ = ["Recorded"]
 
 
-class Recorded:
+class Recorded(ABC):
     """Mixin. Subclasses give ``_arrays() -> dict[str, ndarray | float]`` and
     ``_from_arrays(d) -> instance``."""
 
+    @abstractmethod
     def _arrays(self) -> dict:
-        raise NotImplementedError
+        """Every recorded array by name, ``t`` (T,) first."""
 
     @classmethod
+    @abstractmethod
     def _from_arrays(cls, d: dict):
-        raise NotImplementedError
+        """The instance whose ``_arrays()`` is ``d``."""
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write every array to ``path`` (.npz or .h5); returns the path."""
