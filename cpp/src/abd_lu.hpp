@@ -22,6 +22,29 @@
 
 namespace softarm {
 
+namespace abd_detail {
+// Four doubles in one AVX2 register, loaded and stored unaligned (rows start anywhere).
+typedef double V4 __attribute__((vector_size(32), aligned(8)));
+inline V4 load(const double* p) { return *reinterpret_cast<const V4*>(p); }
+inline void store(double* p, V4 v) { *reinterpret_cast<V4*>(p) = v; }
+// a[c] -= l * b[c] for c in [c0, c1): vectors, then the remainder.
+inline void axpy_neg(double* __restrict a, double l, const double* __restrict b, int c0, int c1) {
+  int c = c0;
+  const V4 lv = {l, l, l, l};
+  for (; c + 4 <= c1; c += 4) store(a + c, load(a + c) - lv * load(b + c));
+  for (; c < c1; ++c) a[c] -= l * b[c];
+}
+// sum_c a[c] b[c] over [0, n) with four partial sums.
+inline double dot(const double* a, const double* b, int n) {
+  V4 acc = {0, 0, 0, 0};
+  int c = 0;
+  for (; c + 4 <= n; c += 4) acc += load(a + c) * load(b + c);
+  double v = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+  for (; c < n; ++c) v += a[c] * b[c];
+  return v;
+}
+}  // namespace abd_detail
+
 class AbdLu {
  public:
   void resize(int N, int m0, int b) {
@@ -53,53 +76,71 @@ class AbdLu {
         }
       }
       int* piv = &piv_[static_cast<size_t>(j) * R_];
-      for (int k = 0; k < ce; ++k) {
-        int p = k;
-        double best = std::fabs(at(j, k, k));
-        for (int r = k + 1; r < rows; ++r)
-          if (std::fabs(at(j, r, k)) > best) best = std::fabs(at(j, r, k)), p = r;
-        if (!(best > 0) || !std::isfinite(best)) return false;
-        piv[k] = p;
-        // Columns from k on only: the multipliers of earlier columns stay where they were
-        // computed, as solve() applies swaps and eliminations interleaved.
-        if (p != k)
-          for (int c = k; c < w; ++c) std::swap(at(j, k, c), at(j, p, c));
-        const double inv = 1.0 / at(j, k, k);
-        const double* __restrict rk = &at(j, k, 0);
-        double* __restrict lk = lcol(j, k);
-        // Multipliers go to lcol and their entries become 0, so that the row updates can run
-        // over whole 4-column groups from the one holding column k (entries left of the
-        // pivot row's diagonal are 0): vector loops without a scalar remainder.
-        const int c0 = k & ~3, c1 = std::min((w + 3) & ~3, W_);
-        for (int r = k + 1; r < rows; ++r) lk[r] = at(j, r, k) * inv;
-        // Four rows at a time: each load of the pivot row serves four updates.
-        int r = k + 1;
-        for (; r + 3 < rows; r += 4) {
-          double* __restrict r0 = &at(j, r, 0);
-          double* __restrict r1 = &at(j, r + 1, 0);
-          double* __restrict r2 = &at(j, r + 2, 0);
-          double* __restrict r3 = &at(j, r + 3, 0);
-          const double l0 = lk[r], l1 = lk[r + 1], l2 = lk[r + 2], l3 = lk[r + 3];
-          for (int c = c0; c < c1; ++c) {
-            const double v = rk[c];
-            r0[c] -= l0 * v;
-            r1[c] -= l1 * v;
-            r2[c] -= l2 * v;
-            r3[c] -= l3 * v;
+      // Blocked by panels of 4 columns (as LAPACK's getrf): the panel is eliminated column by
+      // column (whole rows swapped, multipliers kept in place), then the trailing columns get
+      // one rank-4 update per row: one load and store of each entry per panel, not per column.
+      for (int k0 = 0; k0 < ce; k0 += 4) {
+        const int ke = std::min(k0 + 4, ce);
+        for (int k = k0; k < ke; ++k) {
+          int p = k;
+          const double* col = &at(j, k, k);
+          double best = std::fabs(*col);
+          for (int r = k + 1; r < rows; ++r)
+            if (std::fabs(col[(r - k) * W_]) > best) best = std::fabs(col[(r - k) * W_]), p = r;
+          if (!(best > 0) || !std::isfinite(best)) return false;
+          piv[k] = p;
+          if (p != k)
+            for (int c = 0; c < w; ++c) std::swap(at(j, k, c), at(j, p, c));
+          const double* rk = &at(j, k, 0);
+          const double inv = 1.0 / rk[k];
+          const int n = ke - k - 1;  // panel columns right of k: 0 to 3
+          const double u1 = n > 0 ? rk[k + 1] : 0, u2 = n > 1 ? rk[k + 2] : 0, u3 = n > 2 ? rk[k + 3] : 0;
+          double* rr = &at(j, k + 1, 0);
+          for (int r = k + 1; r < rows; ++r, rr += W_) {
+            const double l = rr[k] *= inv;
+            if (n > 0) rr[k + 1] -= l * u1;
+            if (n > 1) rr[k + 2] -= l * u2;
+            if (n > 2) rr[k + 3] -= l * u3;
           }
         }
-        for (; r < rows; ++r) {
-          double* __restrict rr = &at(j, r, 0);
-          const double l = lk[r];
-          for (int c = c0; c < c1; ++c) rr[c] -= l * rk[c];
+        // U of the panel's rows on the trailing columns (unit lower triangle of the panel).
+        for (int k = k0; k < ke; ++k)
+          for (int q = k + 1; q < ke; ++q) abd_detail::axpy_neg(&at(j, q, 0), at(j, q, k), &at(j, k, 0), ke, w);
+        // Rank-(ke - k0) update of the rows below the panel.
+        const double* u0 = &at(j, k0, 0);
+        if (ke - k0 == 4) {
+          using abd_detail::V4;
+          const double *u1 = &at(j, k0 + 1, 0), *u2 = &at(j, k0 + 2, 0), *u3 = &at(j, k0 + 3, 0);
+          for (int r = ke; r < rows; ++r) {
+            double* __restrict rr = &at(j, r, 0);
+            const double l0 = rr[k0], l1 = rr[k0 + 1], l2 = rr[k0 + 2], l3 = rr[k0 + 3];
+            const V4 v0 = {l0, l0, l0, l0}, v1 = {l1, l1, l1, l1}, v2 = {l2, l2, l2, l2}, v3 = {l3, l3, l3, l3};
+            int c = ke;
+            for (; c + 4 <= w; c += 4)
+              abd_detail::store(rr + c, abd_detail::load(rr + c) - v0 * abd_detail::load(u0 + c) -
+                                            v1 * abd_detail::load(u1 + c) - v2 * abd_detail::load(u2 + c) -
+                                            v3 * abd_detail::load(u3 + c));
+            for (; c < w; ++c) rr[c] -= l0 * u0[c] + l1 * u1[c] + l2 * u2[c] + l3 * u3[c];
+          }
+        } else {
+          for (int r = ke; r < rows; ++r) {
+            double* rr = &at(j, r, 0);
+            for (int q = k0; q < ke; ++q) abd_detail::axpy_neg(rr, rr[q], &at(j, q, 0), ke, w);
+          }
         }
-        for (int q = k + 1; q < rows; ++q) at(j, q, k) = 0.0;
+      }
+      // L below the diagonal (rows in their final order: solve() swaps first), by column.
+      for (int k = 0; k < ce; ++k) {
+        double* lk = lcol(j, k);
+        const double* a = &at(j, k + 1, k);
+        for (int r = k + 1; r < rows; ++r, a += W_) lk[r] = *a;
       }
       // U above the diagonal of the eliminated columns, by column, and 1 / U(k, k), for solve().
       for (int k = 0; k < ce; ++k) {
         double* lk = lcol(j, k);
-        for (int r = 0; r < k; ++r) lk[r] = at(j, r, k);
-        lk[k] = 1.0 / at(j, k, k);
+        const double* a = &at(j, 0, k);
+        for (int r = 0; r < k; ++r, a += W_) lk[r] = *a;
+        lk[k] = 1.0 / *a;
       }
     }
     return true;
@@ -119,12 +160,12 @@ class AbdLu {
       const int n_own = j == N_ ? m0_ : b_;
       for (int r = 0; r < n_own; ++r) s[own + r] = x[b_ * j + r];
       const int* piv = &piv_[static_cast<size_t>(j) * R_];
-      for (int k = 0; k < ce; ++k) {
+      for (int k = 0; k < ce; ++k)
         if (piv[k] != k) std::swap(s[k], s[piv[k]]);
+      for (int k = 0; k < ce; ++k) {
         const double sk = s[k];
         const double* lk = lcol(j, k);
-        if (sk != 0.0)
-          for (int r = k + 1; r < rows; ++r) s[r] -= lk[r] * sk;
+        if (sk != 0.0) abd_detail::axpy_neg(s, sk, lk, k + 1, rows);
       }
       double* g = x + z_offset(j);
       for (int k = 0; k < ce; ++k) g[k] = s[k];
@@ -138,17 +179,14 @@ class AbdLu {
       if (j < N_) {
         const double* zn = x + z_offset(j + 1);
         for (int k = 0; k < ce; ++k) {
-          const double* row = &at(j, k, ce);
-          double v = 0;
-          for (int c = 0; c < b_; ++c) v += row[c] * zn[c];
-          z[k] -= v;
+          z[k] -= abd_detail::dot(&at(j, k, ce), zn, b_);
         }
       }
       for (int k = ce - 1; k >= 0; --k) {
         const double* uk = lcol(j, k);
         const double zk = z[k] * uk[k];
         z[k] = zk;
-        for (int r = 0; r < k; ++r) z[r] -= uk[r] * zk;
+        abd_detail::axpy_neg(z, zk, uk, 0, k);
       }
     }
   }

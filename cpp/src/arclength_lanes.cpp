@@ -170,4 +170,16 @@ bool ArcLength::integrate_lanes(int j0, int j1, State* y, int lanes) {
   return ok;
 }
 
+void ArcLength::node_rate_lanes(int j, const State* y, State* dy, int lanes) {
+  if (lanes < 1 || lanes > kMaxLanes) throw InvalidArgument("node_rate_lanes: lanes must be in 1..kMaxLanes");
+  if (j < 0 || j > model_.N()) throw InvalidArgument("node_rate_lanes: need 0 <= j <= N");
+  PackState p, dp;
+  for (int i = 0; i < kStateSize; ++i)  // unused lanes repeat the first state
+    for (int l = 0; l < kWidth; ++l) p[i].set(l, y[l < lanes ? l : 0][i]);
+  LaneIntegrator li{*this, lanes};
+  li.rhs(j < model_.N() ? 4 * j : 4 * model_.N(), p, dp, -1);
+  for (int l = 0; l < lanes; ++l)
+    for (int i = 0; i < kStateSize; ++i) dy[l][i] = dp[i].get(l);
+}
+
 }  // namespace softarm

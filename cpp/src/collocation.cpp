@@ -191,73 +191,93 @@ struct CollocationSolver::Impl {
       ode->base_state(xt.data(), yp);
       return eps;
     }
-    double d[kZ] = {0};
-    const double mag = c >= 3 && c < 6 ? 0.0 : std::fabs(Y[i][c < 3 ? c : c + 6] / sc[c]);
-    d[c] = 1.5e-8 * std::max(1.0, mag);
-    retract(Y[i], d, yp);
-    return d[c];
+    if (c >= 3 && c < 6) {  // a rotation increment: R exp(theta)
+      double d[kZ] = {0};
+      d[c] = 1.5e-8;
+      retract(Y[i], d, yp);
+      return d[c];
+    }
+    const int at = c < 3 ? c : c + 6;  // additive components: retract() without the rotation
+    const double e = 1.5e-8 * std::max(1.0, std::fabs(Y[i][at] / sc[c]));
+    yp = Y[i];
+    yp[at] += sc[c] * e;
+    return e;
   }
 
   // Difference Jacobian, block by block: a perturbation of segment start i changes the end of
   // segment i and the continuity target of segment i - 1 (no integration). RK4 segments: the
-  // columns of a segment are integrated kMaxLanes - 1 at a time beside the unperturbed start
-  // (arclength_lanes.cpp), each differenced against that base lane, as single shooting does.
+  // columns of a segment are integrated kMaxLanes at a time in SIMD lanes (arclength_lanes.cpp)
+  // and differenced against the iterate's own end state (Ye, Rv), which the scalar integration
+  // computed: the two agree to rounding, which the 1.5e-8 steps turn into relative errors of
+  // about 1e-7 in the columns. Without node terms the position enters no right-hand side, so
+  // its columns are known: the end position moves with the start, nothing else does.
+  // Every entry of the blocks is written here, so the factorization's storage needs no clearing.
   bool jacobian() {
     jac_valid = false;
-    lu.clear();
-    double r[kZ], rb[kZ];
-    State yp, ye;
+    double r[kZ];
     constexpr int K = ArcLength::kMaxLanes;
     State ys[K];
     double eps[K];
+    const bool positions_inert = ode->terms.empty();
     for (int i = 0; i < M; ++i) {
       const int nc = i == 0 ? 6 : kZ;
       if (!trap) {
         const int nr = i < M - 1 ? kZ : 6;
-        for (int c0 = 0; c0 < nc; c0 += K - 1) {
-          const int m = std::min(K - 1, nc - c0);
-          if (i == 0)
-            ode->base_state(x.data(), ys[0]);
+        const double* rb = Rv.data() + kZ * i;  // end residual of segment i at the iterate
+        auto set = [&](int k, int c, double v) {
+          if (i < M - 1)
+            lu.A(i, k, c) = v;
           else
-            ys[0] = Y[i];
+            lu.T(k, c) = v;
+        };
+        int first = 0;
+        if (i > 0 && positions_inert) {
+          for (int c = 0; c < 3; ++c) {
+            for (int k = 0; k < nr; ++k) set(k, c, i < M - 1 && k == c ? 1.0 : 0.0);
+            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c) = k == c ? -1.0 : 0.0;
+          }
+          first = 3;
+        }
+        for (int c0 = first; c0 < nc; c0 += K) {
+          const int m = std::min(K, nc - c0);
           for (int q = 0; q < m; ++q) {
             const int c = c0 + q;
-            eps[q] = perturbed_start(i, c, ys[q + 1]);
+            eps[q] = perturbed_start(i, c, ys[q]);
             if (i > 0) {
-              continuity(Ye[i - 1], ys[q + 1], r);
+              continuity(Ye[i - 1], ys[q], r);
               for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c) = (r[k] - Rv[kZ * (i - 1) + k]) / eps[q];
             }
           }
-          ode->integrate_lanes(jb[i], jb[i + 1], ys, m + 1);
+          ode->integrate_lanes(jb[i], jb[i + 1], ys, m);
           lane_intervals += jb[i + 1] - jb[i];
-          end_residual(i, ys[0], rb);
           for (int q = 0; q < m; ++q) {
-            end_residual(i, ys[q + 1], r);
-            for (int k = 0; k < nr; ++k) {
-              const double v = (r[k] - rb[k]) / eps[q];
-              if (i < M - 1)
-                lu.A(i, k, c0 + q) = v;
-              else
-                lu.T(k, c0 + q) = v;
-            }
+            end_residual(i, ys[q], r);
+            for (int k = 0; k < nr; ++k) set(k, c0 + q, (r[k] - rb[k]) / eps[q]);
           }
         }
         continue;
       }
       // Trapezoidal rule: a node's perturbation changes its rate only: intervals i - 1 and i.
-      for (int c = 0; c < nc; ++c) {
-        const double e = perturbed_start(i, c, yp);
-        ode->node_rate(i, yp, ye, false);
-        if (i >= 1) {
-          interval(Y[i - 1], yp, Ye[i - 1], ye, r);
-          for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c) = (r[k] - Rv[kZ * (i - 1) + k]) / e;
-        }
-        if (i < N) {
-          interval(yp, Y[i + 1], ye, Ye[i + 1], r);
-          for (int k = 0; k < kZ; ++k) lu.A(i, k, c) = (r[k] - Rv[kZ * i + k]) / e;
-        } else {
-          ode->tip_residual(yp, r);
-          for (int k = 0; k < 6; ++k) lu.T(k, c) = (r[k] - Rv[kZ * N + k]) / e;
+      // The perturbed rates are evaluated kMaxLanes columns at a time in SIMD lanes.
+      State dys[K];
+      for (int c0 = 0; c0 < nc; c0 += K) {
+        const int m = std::min(K, nc - c0);
+        for (int q = 0; q < m; ++q) eps[q] = perturbed_start(i, c0 + q, ys[q]);
+        ode->node_rate_lanes(i, ys, dys, m);
+        for (int q = 0; q < m; ++q) {
+          const int c = c0 + q;
+          const double e = eps[q];
+          if (i >= 1) {
+            interval(Y[i - 1], ys[q], Ye[i - 1], dys[q], r);
+            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c) = (r[k] - Rv[kZ * (i - 1) + k]) / e;
+          }
+          if (i < N) {
+            interval(ys[q], Y[i + 1], dys[q], Ye[i + 1], r);
+            for (int k = 0; k < kZ; ++k) lu.A(i, k, c) = (r[k] - Rv[kZ * i + k]) / e;
+          } else {
+            ode->tip_residual(ys[q], r);
+            for (int k = 0; k < 6; ++k) lu.T(k, c) = (r[k] - Rv[kZ * N + k]) / e;
+          }
         }
       }
     }

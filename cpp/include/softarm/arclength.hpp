@@ -42,6 +42,9 @@ class ArcLength {
   // RK4 over intervals [j0, j1) from `lanes` start states at once (in place), as integrate()
   // but without recording nodes: the difference columns of multiple shooting and collocation.
   bool integrate_lanes(int j0, int j1, State* y, int lanes);
+  // node_rate of `lanes` states at node j at once, without recording: the difference columns
+  // of the trapezoidal rule in arc length.
+  void node_rate_lanes(int j, const State* y, State* dy, int lanes);
 
   const RodModel& model() const { return model_; }
   Workspace& workspace() { return ws_; }
