@@ -186,3 +186,26 @@ TEST(Collocation, TrapezoidalInBothKeepsTheEnergyOfAReleasedCantilever) {
   EXPECT_EQ(allocations_so_far() - before, 0);
   EXPECT_LT((e_max - e_min) / e_max, 2e-3);
 }
+
+TEST(Collocation, DifferenceJacobianGivesNewtonsQuadraticRate) {
+  // 40 steps of a soft arm (gravity number 100) released under gravity, with a kept
+  // factorization refreshed after every step it takes: Newton's method with a correct Jacobian
+  // converges quadratically, so a few iterations suffice. A wrong block (a column against the
+  // wrong base or lane, a known column with the wrong sign) leaves a linear rate or no
+  // convergence. RK4 (lane columns, known position columns; one interval per segment, lambda ds
+  // about 0.5) and the trapezoidal rule in arc length (lane rates), undamped, N = 40, dt = 5 ms.
+  for (const ArcLengthScheme scheme : {ArcLengthScheme::RK4, ArcLengthScheme::Trapezoidal}) {
+    RodSpec spec = soft_arm(40);
+    spec.E *= 10;  // gravity number 100: the fall stays resolved at N = 40
+    spec.G = spec.E / 3;
+    RodModel model(spec);
+    CollocationOptions o;
+    o.scheme = scheme;
+    o.refresh_ratio = 0.0;
+    Simulator sim(model, 5e-3, 0.0, std::make_unique<CollocationSolver>(o));
+    sim.workspace().env.gravity = Vec3(0, 0, -9.81);
+    int worst = 0;
+    for (int i = 0; i < 40; ++i) worst = std::max(worst, sim.step().iterations);
+    EXPECT_LE(worst, 4) << (scheme == ArcLengthScheme::RK4 ? "RK4" : "trapezoidal");
+  }
+}
