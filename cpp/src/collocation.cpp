@@ -34,6 +34,92 @@ void store_node_state(const NodeStates& s, int j, State& o) {
   o.segment<3>(21) = s.w[j];
 }
 
+// The Newton system: block i (0 .. M-2) holds the kZ residual rows of continuity (RK4
+// segments) or of the trapezoidal rule (interval i), on the unknowns of node i (A; the 6 base
+// unknowns for i = 0) and of node i + 1 (B); T the 6 free-end rows on the last node's unknowns.
+// Without node terms the position enters no right-hand side: no residual but the position rows
+// depends on a position, and those rows depend on the positions only through + or - identity
+// (+ for node i, - for node i + 1 in continuity; the reverse in the trapezoidal rule). The
+// block LU then works on the 15 other unknowns per node (about 0.6x its work with 18), and the
+// position steps follow from their rows by a recurrence from the clamp (solve()).
+class BlockSystem {
+ public:
+  // M - 1 blocks; reduced: positions eliminated; sign_a: the position rows' derivative with
+  // respect to node i's own position (+1 continuity, -1 trapezoidal rule).
+  void resize(int M, bool reduced, double sign_a) {
+    if (M == M_ && reduced == reduced_ && sign_a == sign_a_) return;
+    M_ = M, reduced_ = reduced, sign_a_ = sign_a;
+    const int b = reduced ? kZ - 3 : kZ;
+    lu_.resize(M - 1, 6, b);
+    pa_.assign(static_cast<size_t>(M - 1) * 3 * kZ, 0.0);
+    pb_.assign(static_cast<size_t>(M - 1) * 3 * kZ, 0.0);
+    rz_.assign(6 + static_cast<size_t>(b) * (M - 1), 0.0);
+    rp_.assign(static_cast<size_t>(M - 1) * 3, 0.0);
+  }
+  bool reduced() const { return reduced_; }
+  // Entries by full row k (0 .. kZ-1) and column c (node unknowns 0 .. kZ-1; base 0 .. 5). In
+  // reduced form the position columns are known and are not set.
+  void A(int i, int k, int c, double v) {
+    if (!reduced_) {
+      lu_.A(i, k, c) = v;
+    } else if (k < 3) {
+      pa_[(static_cast<size_t>(i) * 3 + k) * kZ + c] = v;
+    } else {
+      lu_.A(i, k - 3, i == 0 ? c : c - 3) = v;
+    }
+  }
+  void B(int i, int k, int c, double v) {
+    if (!reduced_) {
+      lu_.B(i, k, c) = v;
+    } else if (k < 3) {
+      pb_[(static_cast<size_t>(i) * 3 + k) * kZ + c] = v;
+    } else {
+      lu_.B(i, k - 3, c - 3) = v;
+    }
+  }
+  void T(int k, int c, double v) { lu_.T(k, reduced_ ? c - 3 : c) = v; }
+  bool factor() { return lu_.factor(); }
+
+  // x: the right-hand side, rows as the residual (kZ per block, 6 at the free end), in place to
+  // the step, unknowns as the iterate (6 base, kZ per node).
+  void solve(double* x) {
+    if (!reduced_) return lu_.solve(x);
+    constexpr int b = kZ - 3;
+    const int nb = M_ - 1;
+    for (int i = 0; i < nb; ++i) {
+      for (int k = 0; k < 3; ++k) rp_[3 * i + k] = x[kZ * i + k];
+      for (int k = 3; k < kZ; ++k) rz_[b * i + k - 3] = x[kZ * i + k];
+    }
+    for (int k = 0; k < 6; ++k) rz_[b * nb + k] = x[kZ * nb + k];
+    lu_.solve(rz_.data());
+    for (int k = 0; k < 6; ++k) x[k] = rz_[k];
+    for (int i = 1; i <= nb; ++i)
+      for (int c = 3; c < kZ; ++c) x[6 + kZ * (i - 1) + c] = rz_[6 + b * (i - 1) + c - 3];
+    // Position rows of block i: sign_a dp_i - sign_a dp_i+1 + pa_i z_i + pb_i z_i+1 = rhs.
+    for (int i = 0; i < nb; ++i) {
+      const double* zi = i == 0 ? x : x + 6 + kZ * (i - 1);
+      double* zn = x + 6 + kZ * i;
+      const int nci = i == 0 ? 6 : kZ;
+      for (int k = 0; k < 3; ++k) {
+        const double* a = &pa_[(static_cast<size_t>(i) * 3 + k) * kZ];
+        const double* bb = &pb_[(static_cast<size_t>(i) * 3 + k) * kZ];
+        double v = rp_[3 * i + k];
+        for (int c = i == 0 ? 0 : 3; c < nci; ++c) v -= a[c] * zi[c];
+        for (int c = 3; c < kZ; ++c) v -= bb[c] * zn[c];
+        const double own = i == 0 ? 0.0 : sign_a_ * zi[k];
+        zn[k] = (v - own) / -sign_a_;
+      }
+    }
+  }
+
+ private:
+  int M_ = 0;
+  bool reduced_ = false;
+  double sign_a_ = 0;
+  AbdLu lu_;
+  std::vector<double> pa_, pb_, rz_, rp_;
+};
+
 }  // namespace
 
 struct CollocationSolver::Impl {
@@ -48,7 +134,7 @@ struct CollocationSolver::Impl {
   std::vector<State> Y, Yt, Ye, Yet;
   Eigen::Matrix<double, 6, 1> x, xt;  // scaled base unknowns
   Eigen::VectorXd Rv, Rt, dz;         // residuals (18 per continuity, 6 at the tip), step
-  AbdLu lu;
+  BlockSystem lu;
   bool jac_valid = false;
   double jac_c0 = NAN;
   long jac_sections = -1;
@@ -96,7 +182,6 @@ struct CollocationSolver::Impl {
     Rv.setZero(n);
     Rt.setZero(n);
     dz.setZero(n);
-    lu.resize(M - 1, 6, kZ);
     jac_valid = false;
     count = 0;
     hist_step = -2;
@@ -209,35 +294,22 @@ struct CollocationSolver::Impl {
   // columns of a segment are integrated kMaxLanes at a time in SIMD lanes (arclength_lanes.cpp)
   // and differenced against the iterate's own end state (Ye, Rv), which the scalar integration
   // computed: the two agree to rounding, which the 1.5e-8 steps turn into relative errors of
-  // about 1e-7 in the columns. Without node terms the position enters no right-hand side, so
-  // its columns are known: the end position moves with the start, nothing else does.
-  // Every entry of the blocks is written here, so the factorization's storage needs no clearing.
+  // about 1e-7 in the columns. Without node terms the position columns are known and not
+  // computed (BlockSystem). Every entry of the blocks is written here, so the factorization's
+  // storage needs no clearing.
   bool jacobian() {
     jac_valid = false;
+    lu.resize(M, ode->terms.empty(), trap ? -1.0 : 1.0);
     double r[kZ];
     constexpr int K = ArcLength::kMaxLanes;
     State ys[K];
     double eps[K];
-    const bool positions_inert = ode->terms.empty();
     for (int i = 0; i < M; ++i) {
       const int nc = i == 0 ? 6 : kZ;
+      const int first = i > 0 && lu.reduced() ? 3 : 0;
       if (!trap) {
         const int nr = i < M - 1 ? kZ : 6;
         const double* rb = Rv.data() + kZ * i;  // end residual of segment i at the iterate
-        auto set = [&](int k, int c, double v) {
-          if (i < M - 1)
-            lu.A(i, k, c) = v;
-          else
-            lu.T(k, c) = v;
-        };
-        int first = 0;
-        if (i > 0 && positions_inert) {
-          for (int c = 0; c < 3; ++c) {
-            for (int k = 0; k < nr; ++k) set(k, c, i < M - 1 && k == c ? 1.0 : 0.0);
-            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c) = k == c ? -1.0 : 0.0;
-          }
-          first = 3;
-        }
         for (int c0 = first; c0 < nc; c0 += K) {
           const int m = std::min(K, nc - c0);
           for (int q = 0; q < m; ++q) {
@@ -245,14 +317,20 @@ struct CollocationSolver::Impl {
             eps[q] = perturbed_start(i, c, ys[q]);
             if (i > 0) {
               continuity(Ye[i - 1], ys[q], r);
-              for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c) = (r[k] - Rv[kZ * (i - 1) + k]) / eps[q];
+              for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) / eps[q]);
             }
           }
           ode->integrate_lanes(jb[i], jb[i + 1], ys, m);
           lane_intervals += jb[i + 1] - jb[i];
           for (int q = 0; q < m; ++q) {
             end_residual(i, ys[q], r);
-            for (int k = 0; k < nr; ++k) set(k, c0 + q, (r[k] - rb[k]) / eps[q]);
+            for (int k = 0; k < nr; ++k) {
+              const double v = (r[k] - rb[k]) / eps[q];
+              if (i < M - 1)
+                lu.A(i, k, c0 + q, v);
+              else
+                lu.T(k, c0 + q, v);
+            }
           }
         }
         continue;
@@ -260,7 +338,7 @@ struct CollocationSolver::Impl {
       // Trapezoidal rule: a node's perturbation changes its rate only: intervals i - 1 and i.
       // The perturbed rates are evaluated kMaxLanes columns at a time in SIMD lanes.
       State dys[K];
-      for (int c0 = 0; c0 < nc; c0 += K) {
+      for (int c0 = first; c0 < nc; c0 += K) {
         const int m = std::min(K, nc - c0);
         for (int q = 0; q < m; ++q) eps[q] = perturbed_start(i, c0 + q, ys[q]);
         ode->node_rate_lanes(i, ys, dys, m);
@@ -269,14 +347,14 @@ struct CollocationSolver::Impl {
           const double e = eps[q];
           if (i >= 1) {
             interval(Y[i - 1], ys[q], Ye[i - 1], dys[q], r);
-            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c) = (r[k] - Rv[kZ * (i - 1) + k]) / e;
+            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) / e);
           }
           if (i < N) {
             interval(ys[q], Y[i + 1], dys[q], Ye[i + 1], r);
-            for (int k = 0; k < kZ; ++k) lu.A(i, k, c) = (r[k] - Rv[kZ * i + k]) / e;
+            for (int k = 0; k < kZ; ++k) lu.A(i, k, c, (r[k] - Rv[kZ * i + k]) / e);
           } else {
             ode->tip_residual(ys[q], r);
-            for (int k = 0; k < 6; ++k) lu.T(k, c) = (r[k] - Rv[kZ * N + k]) / e;
+            for (int k = 0; k < 6; ++k) lu.T(k, c, (r[k] - Rv[kZ * N + k]) / e);
           }
         }
       }
