@@ -142,6 +142,9 @@ struct CollocationSolver::Impl {
   long factorizations = 0;
   long intervals = 0;       // RK4 intervals integrated in this solve
   long lane_intervals = 0;  // RK4 intervals integrated in lane passes (difference columns)
+  // RK4 residual sweeps with the segments side by side (no node terms), and whether the last
+  // sweep's recordings still wait in ArcLength's packs.
+  bool packed = false, record_pending = false;
 
   // Committed states at the segment starts of the last kHist steps (a ring, newest at head-1)
   // for the prediction, and the candidates formed for the step being solved.
@@ -250,10 +253,20 @@ struct CollocationSolver::Impl {
       ok = ode->tip_residual(Ys[N], r.data() + kZ * N);
       return ok && r.allFinite();
     }
-    for (int i = 0; i < M; ++i) {
-      ok = integrate(i, Ys[i], Yes[i]) && ok;
-      if (i < M - 1) continuity(Yes[i], Ys[i + 1], r.data() + kZ * i);
+    if (packed) {
+      // Segments side by side in SIMD lanes, kMaxLanes at a time (their starts are unknowns,
+      // so they are independent), recordings kept packed until the solve returns.
+      constexpr int K = ArcLength::kMaxLanes;
+      for (int g = 0; g * K < M; ++g) {
+        for (int l = 0; l < K && g * K + l < M; ++l) Yes[g * K + l] = Ys[g * K + l];
+        ok = ode->integrate_segment_group(g, &Yes[g * K]) && ok;
+      }
+      intervals += N;
+      record_pending = true;
+    } else {
+      for (int i = 0; i < M; ++i) ok = integrate(i, Ys[i], Yes[i]) && ok;
     }
+    for (int i = 0; i < M - 1; ++i) continuity(Yes[i], Ys[i + 1], r.data() + kZ * i);
     ok = ode->tip_residual(Yes[M - 1], r.data() + kZ * (M - 1)) && ok;
     return ok && r.allFinite();
   }
@@ -559,6 +572,9 @@ SolveReport CollocationSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>
   s.set_scales(ws);
   const bool stale = s.jac_c0 != ws.c0 || s.jac_sections != ws.sections_version || s.jac_ode != &ode;
   s.initial_guess(ws, xg, dynamic && !retry);
+  s.packed = !s.trap && ode.terms.empty();
+  if (s.packed) ode.begin_segment_sweeps(s.jb);
+  s.record_pending = false;
   long iters = 0;
   int flag = s.newton(fresh || stale || retry || !dynamic, retry || !dynamic, iters);
   s.jac_c0 = ws.c0;
@@ -571,6 +587,7 @@ SolveReport CollocationSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>
     flag = s.newton(true, true, more);
     iters += more;
   }
+  if (s.record_pending) ode.record_segment_sweep();  // the returned point's recordings
   xg = s.x;
   SolveReport rep;
   rep.flag = flag;

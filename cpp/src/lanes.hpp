@@ -61,6 +61,7 @@ inline P3 operator*(const Pack& s, const P3& a) { return {s * a.x, s * a.y, s * 
 inline P3 operator/(const P3& a, double s) { return (1.0 / s) * a; }
 // Component-wise product with a per-point constant (a diagonal matrix).
 inline P3 cmul(const Vec3& d, const P3& a) { return {splat(d.x()) * a.x, splat(d.y()) * a.y, splat(d.z()) * a.z}; }
+inline P3 cmul(const P3& d, const P3& a) { return {d.x * a.x, d.y * a.y, d.z * a.z}; }
 inline P3 cross(const P3& a, const P3& b) {
   return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }

@@ -156,6 +156,57 @@ TEST(ArcLength, LaneSegmentsIntegrateLikeScalarSegments) {
   EXPECT_THROW(ode.integrate_lanes(7, 31, lanes.data(), K), InvalidArgument);
 }
 
+TEST(ArcLength, SegmentGroupsIntegrateAndRecordLikeScalarSegments) {
+  // integrate_segment_group (collocation's residual sweeps: segments of unequal length side by
+  // side, one per lane, constants packed once per step) against integrate() of each segment
+  // alone: end states, recorded node outputs and slot values. 7 segments: a full group and a
+  // group of 3 lanes (K = 4), lengths 4 and 5.
+  RodSpec spec = steel_rod(30);
+  spec.tau = 1e-3;
+  RodModel model(spec);
+  Simulator sim(model, 2e-3, 0.0);
+  Workspace& ws = sim.workspace();
+  ws.env.gravity = Vec3(-9.81, 0.5, 0);
+  ws.env.drag = Mat3::Identity() * 2.0;
+  for (int i = 0; i < 7; ++i) sim.step();
+  ArcLength ode(sim.model(), ws);
+  const int M = 7;
+  std::vector<int> jb(M + 1);
+  for (int i = 0; i <= M; ++i) jb[i] = i * 30 / M;
+  std::vector<State> starts(M);
+  ode.base_state(ws.warm_start.last().data(), starts[0]);
+  for (int i = 0; i + 1 < M; ++i) {  // the committed solution's states, slightly disturbed
+    starts[i + 1] = starts[i];
+    ASSERT_TRUE(ode.integrate(jb[i], jb[i + 1], starts[i + 1]));
+    starts[i + 1][13] += 1e-3 * i;
+  }
+  std::vector<State> ends = starts;
+  ode.begin_segment_sweeps(jb);
+  const int K = ArcLength::kMaxLanes;
+  for (int g = 0; g * K < M; ++g) ASSERT_TRUE(ode.integrate_segment_group(g, &ends[g * K]));
+  ode.record_segment_sweep();
+  const NodeStates lanes_rec = ws.trial;
+  const std::vector<SlotValues> lanes_slots = ws.slot_trial;
+  for (int i = 0; i < M; ++i) {
+    State y = starts[i];
+    ASSERT_TRUE(ode.integrate(jb[i], jb[i + 1], y));
+    EXPECT_LT((ends[i] - y).lpNorm<Eigen::Infinity>(), 1e-10 * (1 + y.lpNorm<Eigen::Infinity>())) << "segment " << i;
+  }
+  for (int j = 0; j < 30; ++j) {
+    EXPECT_LT((lanes_rec.p[j] - ws.trial.p[j]).norm(), 1e-12) << "node " << j;
+    EXPECT_LT((lanes_rec.R[j] - ws.trial.R[j]).norm(), 1e-12) << "node " << j;
+    EXPECT_LT((lanes_rec.n[j] - ws.trial.n[j]).norm(), 1e-9 * (1 + ws.trial.n[j].norm())) << "node " << j;
+    EXPECT_LT((lanes_rec.u[j] - ws.trial.u[j]).norm(), 1e-9 * (1 + ws.trial.u[j].norm())) << "node " << j;
+    EXPECT_LT((lanes_rec.q[j] - ws.trial.q[j]).norm(), 1e-12) << "node " << j;
+    for (int st = 0; st < 4; ++st) {
+      const SlotValues &a = lanes_slots[4 * j + st], &b = ws.slot_trial[4 * j + st];
+      EXPECT_LT((a.ev - b.ev).norm() + (a.eu - b.eu).norm(), 1e-12 + 1e-9 * b.eu.norm()) << "slot " << 4 * j + st;
+      EXPECT_LT((a.q - b.q).norm() + (a.w - b.w).norm(), 1e-12) << "slot " << 4 * j + st;
+    }
+  }
+  EXPECT_THROW(ode.integrate_segment_group(2, ends.data()), InvalidArgument);
+}
+
 TEST(WarmStart, LinearPredictionIsExactForRingingModes) {
   // Six outputs of one linear system: a constant plus two damped modes with shared poles and
   // different amplitudes per component. Differences obey an order-4 recurrence exactly.

@@ -42,6 +42,16 @@ class ArcLength {
   // RK4 over intervals [j0, j1) from `lanes` start states at once (in place), as integrate()
   // but without recording nodes: the difference columns of multiple shooting and collocation.
   bool integrate_lanes(int j0, int j1, State* y, int lanes);
+  // Collocation's residual sweeps, with the segments [jb[i], jb[i+1]) integrated side by side,
+  // kMaxLanes at a time (group g: segments g K .. g K + K - 1). begin_segment_sweeps() packs
+  // this step's per-slot constants for every lane (once per solve, after the caches and
+  // histories are set; allocates only when jb changes); integrate_segment_group(g, y)
+  // integrates group g from its start states y (in place), keeping its recordings packed;
+  // record_segment_sweep() writes what the last sweep recorded (node outputs, slot values)
+  // into ws.trial, as integrate() records. Needs no node terms (they are called per point).
+  void begin_segment_sweeps(const std::vector<int>& jb);
+  bool integrate_segment_group(int g, State* y);
+  void record_segment_sweep();
   // node_rate of `lanes` states at node j at once, without recording: the difference columns
   // of the trapezoidal rule in arc length.
   void node_rate_lanes(int j, const State* y, State* dy, int lanes);
@@ -59,6 +69,10 @@ class ArcLength {
   const RodModel& model_;
   Workspace& ws_;
   double f_c_, m_c_;
+  // begin_segment_sweeps(): the grouping, the longest segment, packed constants and recordings.
+  std::vector<int> seg_jb_;
+  int seg_len_ = 0;
+  std::vector<double> seg_const_, seg_slot_rec_, seg_node_rec_;
 };
 
 }  // namespace softarm
