@@ -178,14 +178,30 @@ struct LaneIntegrator {
   }
 
   // positions: integrate p too (segment end states); without, p is left as it was.
-  __attribute__((flatten)) void integrate(Pack* y, int j0, int j1, bool positions) {
+  // stride 2: RK4 steps over two intervals (stages at the nodes' own slots), where an interval
+  // remains at the end, one of one interval.
+  __attribute__((flatten)) void integrate(Pack* y, int j0, int j1, bool positions, int stride = 1) {
     const double h = a.model_.ds();
     PackState k1, k2, k3, k4, tmp;
     const Pack half = splat(0.5 * h), full = splat(h), sixth = splat(h / 6.0), two = splat(2.0);
     // The position enters the right-hand side only through NodeTerms: skip it without them
     // unless the end position is asked for.
     const int i0 = a.terms.empty() && !positions ? 3 : 0;
-    for (int j = j0; j < j1; ++j) {  // classic RK4, as ArcLength::integrate
+    int j = j0;
+    if (stride == 2) {
+      const Pack dbl = splat(2.0 * h), third = splat(h / 3.0);
+      for (; j + 2 <= j1; j += 2) {
+        rhs(4 * j, y, k1, j);
+        for (int i = i0; i < kStateSize; ++i) tmp[i] = y[i] + full * k1[i];
+        rhs(4 * (j + 1), tmp, k2, -1);
+        for (int i = i0; i < kStateSize; ++i) tmp[i] = y[i] + full * k2[i];
+        rhs(4 * (j + 1), tmp, k3, -1);
+        for (int i = i0; i < kStateSize; ++i) tmp[i] = y[i] + dbl * k3[i];
+        rhs(4 * (j + 2), tmp, k4, -1);
+        for (int i = i0; i < kStateSize; ++i) y[i] += third * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
+      }
+    }
+    for (; j < j1; ++j) {  // classic RK4, as ArcLength::integrate
       rhs(4 * j, y, k1, j);
       for (int i = i0; i < kStateSize; ++i) tmp[i] = y[i] + half * k1[i];
       rhs(4 * j + 1, tmp, k2, -1);
@@ -276,14 +292,15 @@ bool ArcLength::residual_lanes(const double* x, double* r, int lanes) {
   return ok;
 }
 
-bool ArcLength::integrate_lanes(int j0, int j1, State* y, int lanes) {
+bool ArcLength::integrate_lanes(int j0, int j1, State* y, int lanes, int stride) {
+  if (stride != 1 && stride != 2) throw InvalidArgument("integrate_lanes: stride must be 1 or 2");
   if (lanes < 1 || lanes > kMaxLanes) throw InvalidArgument("integrate_lanes: lanes must be in 1..kMaxLanes");
   if (j0 < 0 || j1 > model_.N() || j0 > j1) throw InvalidArgument("integrate_lanes: need 0 <= j0 <= j1 <= N");
   PackState p;
   for (int i = 0; i < kStateSize; ++i)  // unused lanes repeat the first state
     for (int l = 0; l < kWidth; ++l) p[i].set(l, y[l < lanes ? l : 0][i]);
   LaneIntegrator li{*this, lanes};
-  li.integrate(p, j0, j1, true);
+  li.integrate(p, j0, j1, true, stride);
   bool ok = true;
   for (int l = 0; l < lanes; ++l) {
     for (int i = 0; i < kStateSize; ++i) y[l][i] = p[i].get(l);

@@ -27,6 +27,7 @@ SolveReport AutoSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bo
     keep_left_ = 0;
     trapezoidal_run_ = false;
     collocation_.set_scheme(ArcLengthScheme::RK4);
+    collocation_.set_jacobian_stride(1);
     SolveReport r = single_.solve(ode, x, fresh);
     if (r.converged) return r;
     x = x0;
@@ -88,6 +89,8 @@ SolveReport AutoSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bo
       a = single_.solve(ode, x, fresh);
     } else {
       collocation_.set_segments(M);
+      // A retry takes the full-step difference Jacobian.
+      collocation_.set_jacobian_stride(attempt == 0 && est.per_interval <= kCoarseJacobianPerInterval ? 2 : 1);
       collocation_.observe(ode);
       a = collocation_.solve(ode, x, fresh);
     }

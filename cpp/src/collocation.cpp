@@ -161,7 +161,10 @@ struct CollocationSolver::Impl {
 
   int requested = 0;  // set_segments
   bool trap = false, trap_wanted = false;  // the trapezoidal rule in arc length (set_scheme)
-  explicit Impl(const CollocationOptions& o) : opt(o), trap_wanted(o.scheme == ArcLengthScheme::Trapezoidal) {}
+  explicit Impl(const CollocationOptions& o) : opt(o), trap_wanted(o.scheme == ArcLengthScheme::Trapezoidal) {
+    if (o.jacobian_stride != 1 && o.jacobian_stride != 2)
+      throw InvalidArgument("CollocationOptions::jacobian_stride must be 1 or 2");
+  }
 
   // Sizes for N intervals in `segments` segments: allocates only when they change.
   // With the trapezoidal scheme every node is a "segment start" (M = N + 1 of them; the last
@@ -322,21 +325,35 @@ struct CollocationSolver::Impl {
       const int first = i > 0 && lu.reduced() ? 3 : 0;
       if (!trap) {
         const int nr = i < M - 1 ? kZ : 6;
+        // stride 1: columns against the iterate's own end residual. stride 2: coarse RK4 steps,
+        // so the base is integrated the same way, in the first pass's first lane.
+        const int stride = opt.jacobian_stride;
+        double rbase[kZ];
         const double* rb = Rv.data() + kZ * i;  // end residual of segment i at the iterate
-        for (int c0 = first; c0 < nc; c0 += K) {
-          const int m = std::min(K, nc - c0);
+        const bool coarse = stride == 2;
+        int c0 = first;
+        bool base_lane = coarse;
+        while (c0 < nc) {
+          const int off = base_lane ? 1 : 0;
+          const int m = std::min(K - off, nc - c0);
+          if (base_lane) ys[0] = Y[i];
+          if (base_lane && i == 0) ode->base_state(x.data(), ys[0]);
           for (int q = 0; q < m; ++q) {
             const int c = c0 + q;
-            eps[q] = perturbed_start(i, c, ys[q]);
+            eps[q] = perturbed_start(i, c, ys[off + q]);
             if (i > 0) {
-              continuity(Ye[i - 1], ys[q], r);
+              continuity(Ye[i - 1], ys[off + q], r);
               for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) / eps[q]);
             }
           }
-          ode->integrate_lanes(jb[i], jb[i + 1], ys, m);
-          lane_intervals += jb[i + 1] - jb[i];
+          ode->integrate_lanes(jb[i], jb[i + 1], ys, m + off, stride);
+          lane_intervals += (jb[i + 1] - jb[i] + stride - 1) / stride;  // RK4 steps
+          if (base_lane) {
+            end_residual(i, ys[0], rbase);
+            rb = rbase;
+          }
           for (int q = 0; q < m; ++q) {
-            end_residual(i, ys[q], r);
+            end_residual(i, ys[off + q], r);
             for (int k = 0; k < nr; ++k) {
               const double v = (r[k] - rb[k]) / eps[q];
               if (i < M - 1)
@@ -345,6 +362,8 @@ struct CollocationSolver::Impl {
                 lu.T(k, c0 + q, v);
             }
           }
+          c0 += m;
+          base_lane = false;
         }
         continue;
       }
@@ -546,6 +565,11 @@ void CollocationSolver::observe(ArcLength& ode) {
 long CollocationSolver::factorizations() const { return impl_->factorizations; }
 
 void CollocationSolver::set_segments(int M) { impl_->requested = M; }
+void CollocationSolver::set_jacobian_stride(int stride) {
+  if (stride != 1 && stride != 2) throw InvalidArgument("jacobian_stride must be 1 or 2");
+  impl_->opt.jacobian_stride = stride;
+}
+int CollocationSolver::jacobian_stride() const { return impl_->opt.jacobian_stride; }
 void CollocationSolver::set_scheme(ArcLengthScheme scheme) { impl_->trap_wanted = scheme == ArcLengthScheme::Trapezoidal; }
 ArcLengthScheme CollocationSolver::scheme() const {
   return impl_->trap ? ArcLengthScheme::Trapezoidal : ArcLengthScheme::RK4;

@@ -194,18 +194,22 @@ TEST(Collocation, DifferenceJacobianGivesNewtonsQuadraticRate) {
   // wrong base or lane, a known column with the wrong sign) leaves a linear rate or no
   // convergence. RK4 (lane columns, known position columns; one interval per segment, lambda ds
   // about 0.5) and the trapezoidal rule in arc length (lane rates), undamped, N = 40, dt = 5 ms.
-  for (const ArcLengthScheme scheme : {ArcLengthScheme::RK4, ArcLengthScheme::Trapezoidal}) {
+  // The RK4 columns also with steps of two intervals (jacobian_stride 2, here lambda 2 ds about
+  // 1): Newton then converges linearly at a rate of about the Jacobian's 1 % error.
+  for (const int variant : {0, 1, 2}) {
     RodSpec spec = soft_arm(40);
     spec.E *= 10;  // gravity number 100: the fall stays resolved at N = 40
     spec.G = spec.E / 3;
     RodModel model(spec);
     CollocationOptions o;
-    o.scheme = scheme;
+    o.scheme = variant == 2 ? ArcLengthScheme::Trapezoidal : ArcLengthScheme::RK4;
+    o.jacobian_stride = variant == 1 ? 2 : 1;
     o.refresh_ratio = 0.0;
     Simulator sim(model, 5e-3, 0.0, std::make_unique<CollocationSolver>(o));
     sim.workspace().env.gravity = Vec3(0, 0, -9.81);
     int worst = 0;
     for (int i = 0; i < 40; ++i) worst = std::max(worst, sim.step().iterations);
-    EXPECT_LE(worst, 4) << (scheme == ArcLengthScheme::RK4 ? "RK4" : "trapezoidal");
+    EXPECT_LE(worst, 4) << (variant == 0 ? "RK4" : variant == 1 ? "RK4, stride 2" : "trapezoidal");
   }
+  EXPECT_THROW(CollocationSolver(CollocationOptions{ArcLengthScheme::RK4, 0, 1e-7, 60, 0.25, 3}), InvalidArgument);
 }

@@ -154,6 +154,16 @@ TEST(ArcLength, LaneSegmentsIntegrateLikeScalarSegments) {
   }
   EXPECT_GT((lanes[1] - lanes[0]).norm(), 1e-6);  // the perturbations matter
   EXPECT_THROW(ode.integrate_lanes(7, 31, lanes.data(), K), InvalidArgument);
+  // Steps of two intervals (odd count: one single step at the end): RK4 of step 2 ds, close to
+  // the single steps but not the same.
+  std::vector<State> coarse = ys;
+  ASSERT_TRUE(ode.integrate_lanes(7, 19, coarse.data(), K, 2));
+  std::vector<State> fine = ys;
+  ASSERT_TRUE(ode.integrate_lanes(7, 19, fine.data(), K, 1));
+  const double d = (coarse[0] - fine[0]).lpNorm<Eigen::Infinity>(), y = fine[0].lpNorm<Eigen::Infinity>();
+  EXPECT_LT(d, 1e-3 * y);
+  EXPECT_GT(d, 1e-14 * y);
+  EXPECT_THROW(ode.integrate_lanes(7, 19, coarse.data(), K, 3), InvalidArgument);
 }
 
 TEST(ArcLength, SegmentGroupsIntegrateAndRecordLikeScalarSegments) {

@@ -36,6 +36,14 @@ constexpr double kSegmentExponent = 2.5;
 // (collocation.hpp, ArcLengthScheme::Trapezoidal).
 constexpr double kTrapezoidalPerInterval = 1.0;
 
+// Where every interval's lambda ds is at most this, auto's RK4 collocation takes its difference
+// Jacobian with RK4 steps of two intervals (CollocationOptions::jacobian_stride = 2): lambda 2 ds
+// <= 1 keeps its relative error near 1 %. On the soft arm of bench_rod.py (N 100, dt 5 ms,
+// lambda ds about 0.3) a step took 19 % (undamped) and 23 % (damped) fewer instructions for
+// 0.4 more Newton iterations; on the convergence grid with stride 2 everywhere the same runs
+// converged, mean iterations 6.68 -> 6.70.
+constexpr double kCoarseJacobianPerInterval = 0.5;
+
 // 1 (single shooting) up to kSingleShootingExponent, else ceil(exponent / kSegmentExponent)
 // segments, at least 2 and at most N.
 int choose_segments(double exponent, int N);
