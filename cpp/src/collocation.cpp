@@ -377,13 +377,30 @@ struct CollocationSolver::Impl {
         for (int q = 0; q < m; ++q) {
           const int c = c0 + q;
           const double e = eps[q];
-          if (i >= 1) {
+          // An additive component of a node (R unchanged) enters intervals i - 1 and i
+          // linearly: its own +-1 and -ds/2 times the change of the node's rate (the rotation
+          // rows: of its curvature vee(R^T R_s), linear in R_s). Rotation columns and the base
+          // take the whole residual.
+          const bool additive = i >= 1 && (c < 3 || c >= 6);
+          if (additive) {
+            const double hh = 0.5 * ode->model().ds();
+            const State df = dys[q] - Ye[i];
+            const Vec3 dk = curvature(Y[i], df);
+            double g[kZ];
+            for (int k = 0; k < kZ; ++k)
+              g[k] = k >= 3 && k < 6 ? hh * dk[k - 3] / e : hh * df[k < 3 ? k : k + 6] / (sc[k] * e);
+            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (k == c ? 1.0 : 0.0) - g[k]);
+            if (i < N)
+              for (int k = 0; k < kZ; ++k) lu.A(i, k, c, (k == c ? -1.0 : 0.0) - g[k]);
+          } else if (i >= 1) {
             interval(Y[i - 1], ys[q], Ye[i - 1], dys[q], r);
             for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) / e);
           }
           if (i < N) {
-            interval(ys[q], Y[i + 1], dys[q], Ye[i + 1], r);
-            for (int k = 0; k < kZ; ++k) lu.A(i, k, c, (r[k] - Rv[kZ * i + k]) / e);
+            if (!additive) {
+              interval(ys[q], Y[i + 1], dys[q], Ye[i + 1], r);
+              for (int k = 0; k < kZ; ++k) lu.A(i, k, c, (r[k] - Rv[kZ * i + k]) / e);
+            }
           } else {
             ode->tip_residual(ys[q], r);
             for (int k = 0; k < 6; ++k) lu.T(k, c, (r[k] - Rv[kZ * N + k]) / e);
