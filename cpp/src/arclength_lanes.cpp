@@ -3,6 +3,7 @@
 // what differs between guesses is held per lane.
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 #include <type_traits>
 
@@ -46,7 +47,12 @@ enum PackedField {
   kMinvSe = 0, kMinvBt = 3, kVstar = 6, kUstar = 9, kRhoA = 12, kRhoJ = 13, kFBody = 16, kLBody = 19,
   kCv = 22, kCu = 25, kHv = 28, kHu = 31, kQh = 34, kWh = 37, kNAct = 40, kMAct = 43, kPackedFields = 46
 };
-constexpr int kSlotRecFields = 12, kNodeRecFields = 30;  // ev, eu, q, w; p, R, n, m, v, u, q, w
+constexpr int kSlotRecFields = 12, kNodeRecFields = 30;
+static_assert(sizeof(PointCache) == kCv * sizeof(double) && offsetof(PointCache, rho_a) == kRhoA * sizeof(double) &&
+                  offsetof(PointCache, l_body) == kLBody * sizeof(double),
+              "PointCache: the packed fields' order");
+static_assert(sizeof(SlotHistory) == (kNAct - kCv) * sizeof(double) && offsetof(SlotHistory, wh) == (kWh - kCv) * sizeof(double),
+              "SlotHistory: the packed fields' order");  // ev, eu, q, w; p, R, n, m, v, u, q, w
 
 struct PackedSlots {
   const double* c;  // kPackedFields x kWidth: the lanes' constants at this evaluation
@@ -342,18 +348,17 @@ void ArcLength::begin_segment_sweeps(const std::vector<int>& jb) {
       for (int t = 0; t < seg_len_; ++t)
         for (int st = 0; st < 4; ++st) {
           const int slot = 4 * (jb[i] + std::min(t, n - 1)) + st;
-          const PointCache& c = ws.cache[Workspace::point_of_slot(slot)];
-          const SlotHistory& h = ws.hist[slot];
-          double* o = &seg_const_[((static_cast<size_t>(g) * seg_len_ + t) * 4 + st) * kPackedFields * kWidth];
-          auto put = [&](int f, const Vec3& v) {
-            for (int k = 0; k < 3; ++k) o[(f + k) * kWidth + l] = v[k];
-          };
-          put(kMinvSe, c.minv_se), put(kMinvBt, c.minv_bt), put(kVstar, c.vstar), put(kUstar, c.ustar);
-          o[kRhoA * kWidth + l] = c.rho_a;
-          put(kRhoJ, c.rho_j), put(kFBody, c.f_body), put(kLBody, c.l_body);
-          put(kCv, h.cv), put(kCu, h.cu), put(kHv, h.hv), put(kHu, h.hu), put(kQh, h.qh), put(kWh, h.wh);
-          put(kNAct, act ? ws.actuators.n_local[slot] : Vec3::Zero());
-          put(kMAct, act ? ws.actuators.m_local[slot] : Vec3::Zero());
+          // PointCache and SlotHistory hold their fields in the packed order (static_asserts
+          // above): copied as flat arrays.
+          const double* c = reinterpret_cast<const double*>(&ws.cache[Workspace::point_of_slot(slot)]);
+          const double* h = reinterpret_cast<const double*>(&ws.hist[slot]);
+          double* o = &seg_const_[((static_cast<size_t>(g) * seg_len_ + t) * 4 + st) * kPackedFields * kWidth] + l;
+          for (int f = 0; f < kCv; ++f) o[f * kWidth] = c[f];
+          for (int f = 0; f < kNAct - kCv; ++f) o[(kCv + f) * kWidth] = h[f];
+          for (int k = 0; k < 3; ++k) {
+            o[(kNAct + k) * kWidth] = act ? ws.actuators.n_local[slot][k] : 0.0;
+            o[(kMAct + k) * kWidth] = act ? ws.actuators.m_local[slot][k] : 0.0;
+          }
         }
     }
 }
