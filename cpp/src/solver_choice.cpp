@@ -1,5 +1,7 @@
 #include "softarm/solver_choice.hpp"
 
+#include "softarm/arclength.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -33,7 +35,10 @@ SensitivityEstimate estimate_sensitivity(const RodModel& model, const Workspace&
 
 int choose_segments(double exponent, int N) {
   if (!(exponent > kSingleShootingExponent)) return 1;
-  return std::clamp(static_cast<int>(std::ceil(exponent / kSegmentExponent)), 2, N);
+  // Whole groups of the residual sweeps' SIMD lanes (ArcLength::kMaxLanes segments each).
+  const int m = static_cast<int>(std::ceil(exponent / kSegmentExponent));
+  constexpr int K = ArcLength::kMaxLanes;
+  return std::clamp((m + K - 1) / K * K, 2, N);
 }
 
 }  // namespace softarm

@@ -69,8 +69,10 @@ std::unique_ptr<AutoSolver> make_auto() {
 TEST(SolverChoice, SegmentsFollowTheSensitivityEstimate) {
   EXPECT_EQ(choose_segments(0.0, 40), 1);
   EXPECT_EQ(choose_segments(kSingleShootingExponent, 40), 1);
-  EXPECT_EQ(choose_segments(kSingleShootingExponent + 0.1, 40), 5);  // ceil(12.1 / 2.5)
-  EXPECT_EQ(choose_segments(30.0, 40), 12);
+  const int K = ArcLength::kMaxLanes;
+  EXPECT_EQ(choose_segments(kSingleShootingExponent + 0.1, 40), (5 + K - 1) / K * K);  // ceil(12.1 / 3)
+  EXPECT_EQ(choose_segments(30.0, 40), (10 + K - 1) / K * K);
+  EXPECT_EQ(choose_segments(30.0, 9), 9);  // rounded up, at most N
   EXPECT_EQ(choose_segments(1e6, 40), 40);  // down to one interval per segment
   // The estimate against its closed form on a uniform rod: bending sqrt(c0) (rho A / E I)^(1/4) L
   // for the steel cantilever at c0 = 1000 (trapezoidal rule, dt = 2 ms) is exactly 10.

@@ -85,8 +85,9 @@ class Simulator:
     solver : str
         "auto" (default): the method of each step chosen from the shooting sensitivity
         exp(lambda L) (lambda from shear and bending at this dt, cpp/include/softarm/
-        solver_choice.hpp): single shooting where lambda L <= 12, else ceil(lambda L / 2.5)
-        shooting segments, down to one interval per segment (collocation over all nodes), with
+        solver_choice.hpp): single shooting where lambda L <= 12, else ceil(lambda L / 3)
+        shooting segments rounded up to a multiple of 4 (the SIMD lanes that integrate them
+        side by side), down to one interval per segment (collocation over all nodes), with
         more segments after a failure. "shooting" (the dissertation's single shooting only),
         "multiple_shooting" (banded LU, ``segments`` fixed) or "collocation" (``segments``
         fixed, default N). ``last_report`` says what was used.

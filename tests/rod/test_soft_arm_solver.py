@@ -40,8 +40,9 @@ def test_report_says_what_auto_picked():
         arm.step()
     rep = arm.last_report
     assert rep["solver"] == "collocation" and rep["arc_length_scheme"] == "rk4"
-    # ceil(exponent / kSegmentExponent), kSegmentExponent = 2.5 (cpp/include/softarm/solver_choice.hpp)
-    assert rep["segments"] == int(np.ceil(rep["sensitivity_exponent"] / 2.5))
+    # ceil(exponent / kSegmentExponent), kSegmentExponent = 3, rounded up to whole groups of 4 SIMD
+    # lanes (cpp/include/softarm/solver_choice.hpp)
+    assert rep["segments"] == 4 * int(np.ceil(np.ceil(rep["sensitivity_exponent"] / 3.0) / 4))
     coarse = Simulator(validation.soft_arm(20, 1000.0), dt=5e-4, gravity=(0, 0, -9.81))
     coarse.step()
     assert coarse.last_report["arc_length_scheme"] == "trapezoidal"

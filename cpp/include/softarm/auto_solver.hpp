@@ -4,8 +4,8 @@
 //
 //   exponent <= kSingleShootingExponent: single shooting (about one Newton iteration with the
 //     warm start);
-//   above: M = ceil(exponent / kSegmentExponent) shooting segments (collocation.hpp), down to
-//     one RK4 interval per segment (M = N).
+//   above: M = ceil(exponent / kSegmentExponent) shooting segments, rounded up to whole groups
+//     of SIMD lanes (collocation.hpp), down to one RK4 interval per segment (M = N).
 // A failed solve is retried with more segments (4 M, then N); after a failure the larger count
 // is kept for the next kKeep solves at that c0. All of these integrate the same RK4 stage-slot
 // scheme, so switching between them does not change the discrete model.

@@ -25,11 +25,13 @@ SensitivityEstimate estimate_sensitivity(const RodModel& model, const Workspace&
 // (the steel cantilever at dt = 2 ms has 8.7 with BDF2 and 10.0 with the trapezoidal rule, and
 // needs about one Newton iteration per step).
 constexpr double kSingleShootingExponent = 12.0;
-// Above it, segments of at most this exponent each (collocation.hpp), down to one interval per
-// segment. 2.5 rather than 4: on the soft arm of bench_rod.py (N 100, dt 5 ms, undamped) the
-// Newton steps contract better on shorter segments, and a step costs about as many full-rod
-// integrations whatever M (measured 387 against 514 us per step; damped, no difference).
-constexpr double kSegmentExponent = 2.5;
+// Above it, segments of at most this exponent each (collocation.hpp), their count rounded up to
+// whole groups of the residual sweeps' SIMD lanes (4 with AVX2), down to one interval per
+// segment. 4 was slower than 2.5 (the Newton steps contract better on shorter segments: 514
+// against 387 us per step on the soft arm of bench_rod.py, N 100, dt 5 ms, undamped); with the
+// sweeps in lanes, 3 and whole groups took 20 % fewer instructions there than 2.5 unrounded (12
+// segments instead of 14; damped: 8 either way), the convergence grid unchanged.
+constexpr double kSegmentExponent = 3.0;
 
 // Where one interval's lambda ds exceeds this, RK4 in arc length (stable for lambda ds up to
 // about 2.8 on the real axis) gives way to the trapezoidal rule over all nodes
@@ -45,7 +47,7 @@ constexpr double kTrapezoidalPerInterval = 1.0;
 constexpr double kCoarseJacobianPerInterval = 0.5;
 
 // 1 (single shooting) up to kSingleShootingExponent, else ceil(exponent / kSegmentExponent)
-// segments, at least 2 and at most N.
+// segments rounded up to a multiple of ArcLength::kMaxLanes, at least 2 and at most N.
 int choose_segments(double exponent, int N);
 
 }  // namespace softarm
