@@ -147,9 +147,9 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--ref-N", type=int, default=200)
     ap.add_argument("--ref-dt", type=float, default=5e-4)
-    ap.add_argument("--softarm-Ns", type=int, nargs="+", default=[10, 15, 20, 40, 100])
+    ap.add_argument("--softarm-Ns", type=int, nargs="+", default=[10, 12, 13, 14, 15, 20, 40, 100])
     ap.add_argument("--softarm-dts", type=float, nargs="+", default=[5e-3, 1e-2, 2e-2])
-    ap.add_argument("--pyelastica-Ns", type=int, nargs="+", default=[10, 20, 40, 100])
+    ap.add_argument("--pyelastica-Ns", type=int, nargs="+", default=[10, 20, 40, 50, 60, 80, 100])
     args = ap.parse_args()
 
     ref, _ = softarm_tip_history(args.ref_N, args.ref_dt, args.duration)
