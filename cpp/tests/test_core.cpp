@@ -126,19 +126,30 @@ TEST(Lanes, ResidualsMatchScalarIntegration) {
   }
 }
 
+namespace {
+// A damped steel rod (N = 30) under gravity and drag after 7 steps: the histories and caches of
+// a moving rod, for lane integrations against scalar ones.
+struct MovingSteelRod {
+  RodModel model{[] {
+    RodSpec s = steel_rod(30);
+    s.tau = 1e-3;
+    return s;
+  }()};
+  Simulator sim{model, 2e-3, 0.0};
+  MovingSteelRod() {
+    sim.workspace().env.gravity = Vec3(-9.81, 0.5, 0);
+    sim.workspace().env.drag = Mat3::Identity() * 2.0;
+    for (int i = 0; i < 7; ++i) sim.step();
+  }
+};
+}  // namespace
+
 TEST(ArcLength, LaneSegmentsIntegrateLikeScalarSegments) {
   // integrate_lanes over an interior segment from different start states (the difference
   // columns of collocation) against integrate() of each state alone.
-  RodSpec spec = steel_rod(30);
-  spec.tau = 1e-3;
-  RodModel model(spec);
-  Simulator sim(model, 2e-3, 0.0);
-  Workspace& ws = sim.workspace();
-  ws.env.gravity = Vec3(-9.81, 0.5, 0);
-  ws.env.drag = Mat3::Identity() * 2.0;
-  for (int i = 0; i < 6; ++i) sim.step();
-  sim.step();
-  ArcLength ode(sim.model(), ws);
+  MovingSteelRod rod;
+  Workspace& ws = rod.sim.workspace();
+  ArcLength ode(rod.sim.model(), ws);
   State y0;
   ode.base_state(ws.warm_start.last().data(), y0);
   ASSERT_TRUE(ode.integrate(0, 7, y0));  // a start state at node 7
@@ -171,15 +182,9 @@ TEST(ArcLength, SegmentGroupsIntegrateAndRecordLikeScalarSegments) {
   // side, one per lane, constants packed once per step) against integrate() of each segment
   // alone: end states, recorded node outputs and slot values. 7 segments: a full group and a
   // group of 3 lanes (K = 4), lengths 4 and 5.
-  RodSpec spec = steel_rod(30);
-  spec.tau = 1e-3;
-  RodModel model(spec);
-  Simulator sim(model, 2e-3, 0.0);
-  Workspace& ws = sim.workspace();
-  ws.env.gravity = Vec3(-9.81, 0.5, 0);
-  ws.env.drag = Mat3::Identity() * 2.0;
-  for (int i = 0; i < 7; ++i) sim.step();
-  ArcLength ode(sim.model(), ws);
+  MovingSteelRod rod;
+  Workspace& ws = rod.sim.workspace();
+  ArcLength ode(rod.sim.model(), ws);
   const int M = 7;
   std::vector<int> jb(M + 1);
   for (int i = 0; i <= M; ++i) jb[i] = i * 30 / M;
