@@ -341,10 +341,13 @@ struct CollocationSolver::Impl {
           for (int q = 0; q < m; ++q) {
             const int c = c0 + q;
             eps[q] = perturbed_start(i, c, ys[off + q]);
-            if (i > 0) {
-              continuity(Ye[i - 1], ys[off + q], r);
-              for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) / eps[q]);
+            if (i == 0) continue;
+            if (c < 3 || c >= 6) {  // an additive component: continuity moves by -1 in its own row
+              for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, k == c ? -1.0 : 0.0);
+              continue;
             }
+            continuity(Ye[i - 1], ys[off + q], r);
+            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) / eps[q]);
           }
           ode->integrate_lanes(jb[i], jb[i + 1], ys, m + off, stride);
           lane_intervals += (jb[i + 1] - jb[i] + stride - 1) / stride;  // RK4 steps
@@ -354,8 +357,9 @@ struct CollocationSolver::Impl {
           }
           for (int q = 0; q < m; ++q) {
             end_residual(i, ys[off + q], r);
+            const double inv = 1.0 / eps[q];
             for (int k = 0; k < nr; ++k) {
-              const double v = (r[k] - rb[k]) / eps[q];
+              const double v = (r[k] - rb[k]) * inv;
               if (i < M - 1)
                 lu.A(i, k, c0 + q, v);
               else
