@@ -37,8 +37,8 @@ void store_node_state(const NodeStates& s, int j, State& o) {
 // The Newton system: block i (0 .. M-2) holds the kZ residual rows of continuity (RK4
 // segments) or of the trapezoidal rule (interval i), on the unknowns of node i (A; the 6 base
 // unknowns for i = 0) and of node i + 1 (B); T the 6 free-end rows on the last node's unknowns.
-// Without node terms the position enters no right-hand side: no residual but the position rows
-// depends on a position, and those rows depend on the positions only through + or - identity
+// Without node terms the position enters no right-hand side: only the position rows depend on
+// a position, and they depend on the positions only through + or - identity
 // (+ for node i, - for node i + 1 in continuity; the reverse in the trapezoidal rule). The
 // block LU then works on the 15 other unknowns per node (about 0.6x its work with 18), and the
 // position steps follow from their rows by a recurrence from the clamp (solve()).

@@ -7,12 +7,14 @@
 //
 // Unknowns: n(0), m(0) (6, scaled as single shooting's) and 18 per interior segment start
 // (p, a rotation increment, n, m, q, w). Newton's method on the almost-block-diagonal system
-// (abd_lu.hpp: O(M) work and stable row pivoting), with a difference Jacobian (18 segment
-// integrations per segment start, run kMaxLanes - 1 at a time beside their base in SIMD lanes:
-// 6 full-rod lane passes with AVX2, about 8 scalar integrations, whatever M) whose
-// factorization is kept across steps while it contracts well; the segment starts are predicted
-// from the last steps (last, linear, quadratic: whichever predicted the last step best); a
-// trust region on the geometry keeps Newton from jumping to another root of the step.
+// (abd_lu.hpp: O(M) work and stable row pivoting; without node terms the positions are solved
+// by a recurrence after the other 15 unknowns per node), with a difference Jacobian (the
+// columns of a segment start integrated kMaxLanes at a time in SIMD lanes, optionally with RK4
+// steps of two intervals: CollocationOptions::jacobian_stride) whose factorization is kept
+// across steps while it contracts well. The residual sweeps integrate the segments side by
+// side, one per lane (ArcLength::integrate_segment_group). The segment starts are predicted
+// from the last steps (the last solution or the linear prediction, whichever predicted the last
+// step best); a trust region on the geometry keeps Newton from jumping to another root.
 #pragma once
 #include <memory>
 
