@@ -21,7 +21,6 @@ import os
 import time
 
 import numpy as np
-
 import softarm
 from softarm.actuators import PneumaticChambers
 from softarm.plant import SimulatedArm, TipPoses

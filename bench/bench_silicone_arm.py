@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 import numpy as np
@@ -28,7 +29,7 @@ def main() -> None:
     from softarm.arms.perturbed_arm import hanging_arm
     from softarm.experiments.silicone_arm import _TimedController, controller_for
 
-    load = float(open("/proc/loadavg").read().split()[0])
+    load = os.getloadavg()[0]
     out = []
     g = S.geometry()
     for dt in (1 / 240, 1 / 60):

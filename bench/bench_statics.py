@@ -19,7 +19,6 @@ import time
 import warnings
 
 import numpy as np
-
 from softarm import statics, validation
 from softarm.energy_descent import minimize_energy
 from softarm.rod import Rod

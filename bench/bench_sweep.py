@@ -50,7 +50,6 @@ def _payload_bytes(spec, rows) -> tuple[float, float]:
     """Mean pickled size [bytes] of what the client sends per task (function reference, study
     import path, key, parameters, seed) and of the row a worker returns."""
     import cloudpickle
-
     from softarm.sweep import expand
     from softarm.sweep.registry import lookup
     from softarm.sweep.task import execute
