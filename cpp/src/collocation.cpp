@@ -308,11 +308,12 @@ struct CollocationSolver::Impl {
   // Difference Jacobian, block by block: a perturbation of segment start i changes the end of
   // segment i and the continuity target of segment i - 1 (no integration). RK4 segments: the
   // columns of a segment are integrated kMaxLanes at a time in SIMD lanes (arclength_lanes.cpp)
-  // and differenced against the iterate's own end state (Ye, Rv), which the scalar integration
-  // computed: the two agree to rounding, which the 1.5e-8 steps turn into relative errors of
-  // about 1e-7 in the columns. Without node terms the position columns are known and not
-  // computed (BlockSystem). Every entry of the blocks is written here, so the factorization's
-  // storage needs no clearing.
+  // and differenced against the iterate's own end state (Ye, Rv) from the residual sweep: the
+  // two integrations agree to rounding, which the 1.5e-8 steps turn into relative errors of
+  // about 1e-7 in the columns (with jacobian_stride 2 the base is integrated in a lane too). An
+  // additive column's continuity block is known (-1 in its own row). Without node terms the
+  // position columns are known and not computed (BlockSystem). Every entry of the blocks is
+  // written here, so the factorization's storage needs no clearing.
   bool jacobian() {
     jac_valid = false;
     lu.resize(M, ode->terms.empty(), trap ? -1.0 : 1.0);
