@@ -62,7 +62,6 @@ class AbdLu {
   double& A(int j, int r, int c) { return at(j, rows_before(j) + r, c); }
   double& B(int j, int r, int c) { return at(j, rows_before(j) + r, cols(j) + c); }
   double& T(int r, int c) { return at(N_, c_ + r, c); }
-  void clear() { std::fill(a_.begin(), a_.end(), 0.0); }
 
   // Factor in place; false if a pivot is zero or not finite (singular Jacobian).
   bool factor() {

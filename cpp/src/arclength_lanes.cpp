@@ -15,9 +15,9 @@ namespace softarm {
 using namespace lanes;
 
 // Per-slot constants of one right-hand side evaluation of all lanes. SameSlot: every lane at
-// one slot (difference columns of one segment: broadcasts). LaneSlots: one slot per lane
-// (segments integrated side by side: gathered), and the lanes' trial values recorded as
-// ArcLength::rhs records them.
+// one slot (difference columns of one segment: broadcasts). PackedSlots (below): one slot per
+// lane (segments integrated side by side: read from the packs of begin_segment_sweeps), and the
+// lanes' trial values recorded into packs, as ArcLength::rhs records them.
 struct SameSlot {
   const PointCache& c;
   const SlotHistory& h;
