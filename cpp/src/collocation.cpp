@@ -103,11 +103,11 @@ class BlockSystem {
       for (int k = 0; k < 3; ++k) {
         const double* a = &pa_[(static_cast<size_t>(i) * 3 + k) * kZ];
         const double* bb = &pb_[(static_cast<size_t>(i) * 3 + k) * kZ];
-        double v = rp_[3 * i + k];
-        for (int c = i == 0 ? 0 : 3; c < nci; ++c) v -= a[c] * zi[c];
-        for (int c = 3; c < kZ; ++c) v -= bb[c] * zn[c];
+        const int c0 = i == 0 ? 0 : 3;
+        const double v = rp_[3 * i + k] - abd_detail::dot(a + c0, zi + c0, nci - c0) -
+                         abd_detail::dot(bb + 3, zn + 3, kZ - 3);
         const double own = i == 0 ? 0.0 : sign_a_ * zi[k];
-        zn[k] = (v - own) / -sign_a_;
+        zn[k] = (own - v) * sign_a_;  // sign_a is +-1
       }
     }
   }
@@ -129,6 +129,7 @@ struct CollocationSolver::Impl {
   double L = 0;
   std::vector<int> jb;  // segment boundaries (node indices), M + 1 entries
   double sc[kZ];        // physical = sc * scaled, per component of a node's unknowns and residuals
+  double isc[kZ];       // 1 / sc (the residuals multiply: no division per entry)
 
   // Start states of the segments (Y[0] is the base) and their end states: iterate and trial.
   std::vector<State> Y, Yt, Ye, Yet;
@@ -203,7 +204,7 @@ struct CollocationSolver::Impl {
     const double qc = ws.c0 > 0 ? fc / (ws.cache[0].rho_a * ws.c0 * ell) : L;
     const double g[6] = {L, 1.0, fc, mc, qc, qc / L};
     for (int i = 0; i < 6; ++i)
-      for (int k = 0; k < 3; ++k) sc[3 * i + k] = g[i];
+      for (int k = 0; k < 3; ++k) sc[3 * i + k] = g[i], isc[3 * i + k] = 1.0 / g[i];
   }
 
   // y (+) scaled step d: p, n, m, q, w additive, R right-multiplied by exp(theta).
@@ -217,22 +218,22 @@ struct CollocationSolver::Impl {
 
   // Scaled continuity residual between a segment's end state ye and the next start ys.
   void continuity(const State& ye, const State& ys, double* r) const {
-    for (int c = 0; c < 3; ++c) r[c] = (ye[c] - ys[c]) / sc[c];
+    for (int c = 0; c < 3; ++c) r[c] = (ye[c] - ys[c]) * isc[c];
     const Eigen::Map<const Mat3> Re(ye.data() + 3), Rs(ys.data() + 3);
     const Vec3 e = so3::vee_skew(Rs.transpose() * Re);
     for (int c = 0; c < 3; ++c) r[3 + c] = e[c];
-    for (int c = 0; c < 12; ++c) r[6 + c] = (ye[12 + c] - ys[12 + c]) / sc[6 + c];
+    for (int c = 0; c < 12; ++c) r[6 + c] = (ye[12 + c] - ys[12 + c]) * isc[6 + c];
   }
 
   // Scaled trapezoidal-rule residual of interval j between nodes a = j and b = j + 1:
   // y_b - y_a = ds/2 (f(y_a) + f(y_b)) and R_b = R_a cay(ds/2 (u_a + u_b)).
   void interval(const State& ya, const State& yb, const State& fa, const State& fb, double* r) const {
     const double hh = 0.5 * ode->model().ds();
-    for (int k = 0; k < 3; ++k) r[k] = (yb[k] - ya[k] - hh * (fa[k] + fb[k])) / sc[k];
+    for (int k = 0; k < 3; ++k) r[k] = (yb[k] - ya[k] - hh * (fa[k] + fb[k])) * isc[k];
     const Eigen::Map<const Mat3> Ra(ya.data() + 3), Rb(yb.data() + 3);
     const Vec3 e = so3::cayley_log(Ra.transpose() * Rb) - hh * (curvature(ya, fa) + curvature(yb, fb));
     for (int k = 0; k < 3; ++k) r[3 + k] = e[k];
-    for (int k = 0; k < 12; ++k) r[6 + k] = (yb[12 + k] - ya[12 + k] - hh * (fa[12 + k] + fb[12 + k])) / sc[6 + k];
+    for (int k = 0; k < 12; ++k) r[6 + k] = (yb[12 + k] - ya[12 + k] - hh * (fa[12 + k] + fb[12 + k])) * isc[6 + k];
   }
 
   // RK4 over segment i from start state y0 (3.1), (3.2); records nodes jb[i] .. jb[i+1]-1.
@@ -348,7 +349,7 @@ struct CollocationSolver::Impl {
               continue;
             }
             continuity(Ye[i - 1], ys[off + q], r);
-            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) / eps[q]);
+            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) * (1.0 / eps[q]));
           }
           ode->integrate_lanes(jb[i], jb[i + 1], ys, m + off, stride);
           lane_intervals += (jb[i + 1] - jb[i] + stride - 1) / stride;  // RK4 steps
@@ -392,23 +393,23 @@ struct CollocationSolver::Impl {
             const State df = dys[q] - Ye[i];
             const Vec3 dk = curvature(Y[i], df);
             double g[kZ];
-            for (int k = 0; k < kZ; ++k)
-              g[k] = k >= 3 && k < 6 ? hh * dk[k - 3] / e : hh * df[k < 3 ? k : k + 6] / (sc[k] * e);
+            const double he = hh / e;
+            for (int k = 0; k < kZ; ++k) g[k] = he * (k >= 3 && k < 6 ? dk[k - 3] : df[k < 3 ? k : k + 6] * isc[k]);
             for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (k == c ? 1.0 : 0.0) - g[k]);
             if (i < N)
               for (int k = 0; k < kZ; ++k) lu.A(i, k, c, (k == c ? -1.0 : 0.0) - g[k]);
           } else if (i >= 1) {
             interval(Y[i - 1], ys[q], Ye[i - 1], dys[q], r);
-            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) / e);
+            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) * (1.0 / e));
           }
           if (i < N) {
             if (!additive) {
               interval(ys[q], Y[i + 1], dys[q], Ye[i + 1], r);
-              for (int k = 0; k < kZ; ++k) lu.A(i, k, c, (r[k] - Rv[kZ * i + k]) / e);
+              for (int k = 0; k < kZ; ++k) lu.A(i, k, c, (r[k] - Rv[kZ * i + k]) * (1.0 / e));
             }
           } else {
             ode->tip_residual(ys[q], r);
-            for (int k = 0; k < 6; ++k) lu.T(k, c, (r[k] - Rv[kZ * N + k]) / e);
+            for (int k = 0; k < 6; ++k) lu.T(k, c, (r[k] - Rv[kZ * N + k]) * (1.0 / e));
           }
         }
       }

@@ -16,8 +16,11 @@ using namespace softarm;
 
 TEST(AbdLu, SolvesLikeADenseLu) {
   // Random almost-block-diagonal systems; against Eigen's dense LU of the same matrix. Block
-  // sizes of collocation (18, 6) and odd ones (whose rows are not whole 4-column groups).
-  for (const auto& [N, m0, b] : {std::array<int, 3>{7, 6, 18}, std::array<int, 3>{5, 2, 5}}) {
+  // sizes of collocation (18 and, positions eliminated, 15 unknowns per node; 6 at the base)
+  // and odd ones: the last 4-column panel of a block has 2, 3 or 1 columns, the blocks are
+  // padded to whole 4-column groups.
+  for (const auto& [N, m0, b] :
+       {std::array<int, 3>{7, 6, 18}, std::array<int, 3>{9, 6, 15}, std::array<int, 3>{5, 2, 5}}) {
   const int n = m0 + b * N;
   std::mt19937 rng(3);
   std::normal_distribution<double> g;
