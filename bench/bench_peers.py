@@ -10,7 +10,8 @@ undamped, for `--duration` seconds. Both codes are timed on the same N (elements
   duration stays finite and the rod stays shorter than 3 L.
 - Reference: softarm at N = `--ref-N` and dt = `--ref-dt` (converged: see the record's
   reference_self_check_m, the difference to a run at twice the dt).
-- Tip error: max over the sampling times (every 10 ms) of |tip - tip_ref| / L.
+- Tip error: max over the sampling times of |tip - tip_ref| / L. They are every 20 ms, the
+  largest candidate step, so that every run (each dt divides it) is compared at the same times.
 - Speed: simulated seconds per wall second, median of `--repeats` interleaved runs.
 - Equal accuracy (second record): the tip error of PyElastica at `--N` is the target; each code
   then runs its fastest discretization whose tip error is at most that target (softarm: N from
@@ -34,13 +35,22 @@ from softarm.simulator import Simulator
 from softarm.validation import SOFT_ARM_DENSITY, SOFT_ARM_LENGTH, SOFT_ARM_RADIUS, soft_arm
 
 GRAVITY_NUMBER = 300.0
-SAMPLE_DT = 0.01  # [s] tip sampling for the error
+SAMPLE_DT = 0.02  # [s] tip sampling for the error: a multiple of every dt run here
+
+
+def sample_every(dt: float) -> int:
+    """Steps of dt [s] per sampling interval; SystemExit unless dt divides SAMPLE_DT."""
+    k = int(round(SAMPLE_DT / dt))
+    if k < 1 or abs(k * dt - SAMPLE_DT) > 1e-9 * SAMPLE_DT:
+        raise SystemExit(f"dt = {dt} s does not divide the tip sampling interval {SAMPLE_DT} s: "
+                         "every run is compared at the same times, so dt must be SAMPLE_DT / k")
+    return k
 
 
 def softarm_tip_history(N: int, dt: float, duration: float) -> tuple[np.ndarray, float]:
     """Tip positions at the sampling times (T, 3) and the wall time of the stepping [s]."""
     sim = Simulator(soft_arm(N, GRAVITY_NUMBER), dt=dt, gravity=(0.0, 0.0, -9.81))
-    every = max(1, int(round(SAMPLE_DT / dt)))
+    every = sample_every(dt)
     n = int(round(duration / dt))
     out = [sim.tip_position.copy()]
     t0 = time.perf_counter()
@@ -68,7 +78,7 @@ def pyelastica_tip_history(N: int, dt: float, duration: float) -> tuple[np.ndarr
     arm.add_forcing_to(rod).using(ea.GravityForces, acc_gravity=np.array([0.0, 0.0, -9.81]))
     arm.finalize()
     stepper = ea.PositionVerlet()
-    every = max(1, int(round(SAMPLE_DT / dt)))
+    every = sample_every(dt)
     n = int(round(duration / dt))
     out = [rod.position_collection[:, -1].copy()]
     t, t0 = 0.0, time.perf_counter()
@@ -83,6 +93,7 @@ def pyelastica_tip_history(N: int, dt: float, duration: float) -> tuple[np.ndarr
 
 
 def tip_error(a: np.ndarray, ref: np.ndarray) -> float:
+    """max_t |a(t) - ref(t)| / L over the common sampling times (both every SAMPLE_DT)."""
     k = min(len(a), len(ref))
     return float(np.max(np.linalg.norm(a[:k] - ref[:k], axis=1)) / SOFT_ARM_LENGTH)
 
@@ -90,7 +101,7 @@ def tip_error(a: np.ndarray, ref: np.ndarray) -> float:
 def largest_stable_dt(N: int, duration: float) -> tuple[float, np.ndarray]:
     """PyElastica's largest stable dt (halving from 1 ms; dt divides the sampling step) and its tips."""
     for k in range(8):
-        dt = SAMPLE_DT / (10 * 2**k)
+        dt = 1e-3 / 2**k
         tips, _ = pyelastica_tip_history(N, dt, duration)
         if tips is not None:
             return dt, tips
@@ -151,6 +162,8 @@ def main() -> None:
     ap.add_argument("--softarm-dts", type=float, nargs="+", default=[5e-3, 1e-2, 2e-2])
     ap.add_argument("--pyelastica-Ns", type=int, nargs="+", default=[10, 20, 40, 50, 60, 80, 100])
     args = ap.parse_args()
+    for dt in [args.dt, args.ref_dt, 2 * args.ref_dt, *args.softarm_dts]:
+        sample_every(dt)  # before any run: a dt that the sampling cannot compare ends here
 
     ref, _ = softarm_tip_history(args.ref_N, args.ref_dt, args.duration)
     ref2, _ = softarm_tip_history(args.ref_N, 2 * args.ref_dt, args.duration)
