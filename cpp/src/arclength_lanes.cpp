@@ -184,8 +184,7 @@ struct LaneIntegrator {
   }
 
   // positions: integrate p too (segment end states); without, p is left as it was.
-  // stride 2: RK4 steps over two intervals (stages at the nodes' own slots), where an interval
-  // remains at the end, one of one interval.
+  // stride 2 or 3: RK4 steps over that many intervals (see the loop), single ones at the end.
   __attribute__((flatten)) void integrate(Pack* y, int j0, int j1, bool positions, int stride = 1) {
     const double h = a.model_.ds();
     PackState k1, k2, k3, k4, tmp;
@@ -194,18 +193,23 @@ struct LaneIntegrator {
     // unless the end position is asked for.
     const int i0 = a.terms.empty() && !positions ? 3 : 0;
     int j = j0;
-    if (stride == 2) {
-      const Pack dbl = splat(2.0 * h), third = splat(h / 3.0);
-      for (; j + 2 <= j1; j += 2) {
-        rhs(4 * j, y, k1, j);
-        for (int i = i0; i < kStateSize; ++i) tmp[i] = y[i] + full * k1[i];
-        rhs(4 * (j + 1), tmp, k2, -1);
-        for (int i = i0; i < kStateSize; ++i) tmp[i] = y[i] + full * k2[i];
-        rhs(4 * (j + 1), tmp, k3, -1);
-        for (int i = i0; i < kStateSize; ++i) tmp[i] = y[i] + dbl * k3[i];
-        rhs(4 * (j + 2), tmp, k4, -1);
-        for (int i = i0; i < kStateSize; ++i) y[i] += third * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
-      }
+    // Steps of `stride` intervals while they fit, then one of the two intervals left (stride 3),
+    // a last single interval by classic RK4. A coarse step's midpoint stages are at the middle
+    // node's slot (even length) or the middle interval's midpoint slot (odd length).
+    while (stride > 1 && j + 1 < j1) {
+      const int len = std::min(stride, j1 - j);
+      const double hs = len * h;
+      const Pack hhalf = splat(0.5 * hs), hfull = splat(hs), hsixth = splat(hs / 6.0);
+      const int mid = len % 2 == 0 ? 4 * (j + len / 2) : 4 * (j + len / 2) + 1;
+      rhs(4 * j, y, k1, j);
+      for (int i = i0; i < kStateSize; ++i) tmp[i] = y[i] + hhalf * k1[i];
+      rhs(mid, tmp, k2, -1);
+      for (int i = i0; i < kStateSize; ++i) tmp[i] = y[i] + hhalf * k2[i];
+      rhs(mid, tmp, k3, -1);
+      for (int i = i0; i < kStateSize; ++i) tmp[i] = y[i] + hfull * k3[i];
+      rhs(4 * (j + len), tmp, k4, -1);
+      for (int i = i0; i < kStateSize; ++i) y[i] += hsixth * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
+      j += len;
     }
     for (; j < j1; ++j) {  // classic RK4, as ArcLength::integrate
       rhs(4 * j, y, k1, j);
@@ -299,7 +303,7 @@ bool ArcLength::residual_lanes(const double* x, double* r, int lanes) {
 }
 
 bool ArcLength::integrate_lanes(int j0, int j1, State* y, int lanes, int stride) {
-  if (stride != 1 && stride != 2) throw InvalidArgument("integrate_lanes: stride must be 1 or 2");
+  if (stride < 1 || stride > 3) throw InvalidArgument("integrate_lanes: stride must be 1, 2 or 3");
   if (lanes < 1 || lanes > kMaxLanes) throw InvalidArgument("integrate_lanes: lanes must be in 1..kMaxLanes");
   if (j0 < 0 || j1 > model_.N() || j0 > j1) throw InvalidArgument("integrate_lanes: need 0 <= j0 <= j1 <= N");
   PackState p;

@@ -90,7 +90,7 @@ SolveReport AutoSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bo
     } else {
       collocation_.set_segments(M);
       // A retry takes the full-step difference Jacobian.
-      collocation_.set_jacobian_stride(attempt == 0 && est.per_interval <= kCoarseJacobianPerInterval ? 2 : 1);
+      collocation_.set_jacobian_stride(attempt == 0 ? choose_jacobian_stride(est.per_interval) : 1);
       collocation_.observe(ode);
       a = collocation_.solve(ode, x, fresh);
     }

@@ -18,6 +18,13 @@ constexpr int kZ = 18;  // unknowns per node j >= 1: p, rotation increment, n, m
 constexpr double kMaxTurn = 0.3;  // [rad] per Newton step and node
 constexpr double kMaxMove = 0.1;  // [L] per Newton step and node
 
+// RK4 steps integrate_lanes takes over n intervals with the given stride (its loop).
+int coarse_steps(int n, int stride) {
+  if (stride == 1) return n;
+  const int whole = n / stride, rest = n % stride;
+  return whole + (rest >= 2 ? 1 : rest);
+}
+
 // u from R_s = R u^ (3.2): u = vee(R^T R_s).
 Vec3 curvature(const State& y, const State& dy) {
   const Eigen::Map<const Mat3> R(y.data() + 3), Rs(dy.data() + 3);
@@ -163,8 +170,8 @@ struct CollocationSolver::Impl {
   int requested = 0;  // set_segments
   bool trap = false, trap_wanted = false;  // the trapezoidal rule in arc length (set_scheme)
   explicit Impl(const CollocationOptions& o) : opt(o), trap_wanted(o.scheme == ArcLengthScheme::Trapezoidal) {
-    if (o.jacobian_stride != 1 && o.jacobian_stride != 2)
-      throw InvalidArgument("CollocationOptions::jacobian_stride must be 1 or 2");
+    if (o.jacobian_stride < 1 || o.jacobian_stride > 3)
+      throw InvalidArgument("CollocationOptions::jacobian_stride must be 1, 2 or 3");
   }
 
   // Sizes for N intervals in `segments` segments: allocates only when they change.
@@ -327,12 +334,12 @@ struct CollocationSolver::Impl {
       const int first = i > 0 && lu.reduced() ? 3 : 0;
       if (!trap) {
         const int nr = i < M - 1 ? kZ : 6;
-        // stride 1: columns against the iterate's own end residual. stride 2: coarse RK4 steps,
-        // so the base is integrated the same way, in the first pass's first lane.
+        // stride 1: columns against the iterate's own end residual. stride 2 or 3: coarse RK4
+        // steps, so the base is integrated the same way, in the first pass's first lane.
         const int stride = opt.jacobian_stride;
         double rbase[kZ];
         const double* rb = Rv.data() + kZ * i;  // end residual of segment i at the iterate
-        const bool coarse = stride == 2;
+        const bool coarse = stride > 1;
         int c0 = first;
         bool base_lane = coarse;
         while (c0 < nc) {
@@ -352,7 +359,7 @@ struct CollocationSolver::Impl {
             for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) * (1.0 / eps[q]));
           }
           ode->integrate_lanes(jb[i], jb[i + 1], ys, m + off, stride);
-          lane_intervals += (jb[i + 1] - jb[i] + stride - 1) / stride;  // RK4 steps
+          lane_intervals += coarse_steps(jb[i + 1] - jb[i], stride);
           if (base_lane) {
             end_residual(i, ys[0], rbase);
             rb = rbase;
@@ -589,7 +596,7 @@ long CollocationSolver::factorizations() const { return impl_->factorizations; }
 
 void CollocationSolver::set_segments(int M) { impl_->requested = M; }
 void CollocationSolver::set_jacobian_stride(int stride) {
-  if (stride != 1 && stride != 2) throw InvalidArgument("jacobian_stride must be 1 or 2");
+  if (stride < 1 || stride > 3) throw InvalidArgument("jacobian_stride must be 1, 2 or 3");
   impl_->opt.jacobian_stride = stride;
 }
 int CollocationSolver::jacobian_stride() const { return impl_->opt.jacobian_stride; }

@@ -33,6 +33,12 @@ SensitivityEstimate estimate_sensitivity(const RodModel& model, const Workspace&
   return e;
 }
 
+int choose_jacobian_stride(double per_interval) {
+  if (!(per_interval > 0) || !std::isfinite(per_interval)) return 1;
+  const double s = std::floor(kCoarseJacobianStep / per_interval);
+  return static_cast<int>(std::clamp(s, 1.0, static_cast<double>(kMaxJacobianStride)));
+}
+
 int choose_segments(double exponent, int N) {
   if (!(exponent > kSingleShootingExponent)) return 1;
   // Whole groups of the residual sweeps' SIMD lanes (ArcLength::kMaxLanes segments each).

@@ -77,6 +77,14 @@ TEST(SolverChoice, SegmentsFollowTheSensitivityEstimate) {
   EXPECT_EQ(choose_segments(30.0, 40), (10 + K - 1) / K * K);
   EXPECT_EQ(choose_segments(30.0, 9), 9);  // rounded up, at most N
   EXPECT_EQ(choose_segments(1e6, 40), 40);  // down to one interval per segment
+  // The Jacobian's RK4 steps: lambda stride ds <= 1, at most 3 intervals.
+  EXPECT_EQ(choose_jacobian_stride(0.2), 3);
+  EXPECT_EQ(choose_jacobian_stride(1.0 / 3.0), 3);
+  EXPECT_EQ(choose_jacobian_stride(0.34), 2);
+  EXPECT_EQ(choose_jacobian_stride(0.5), 2);
+  EXPECT_EQ(choose_jacobian_stride(0.51), 1);
+  EXPECT_EQ(choose_jacobian_stride(0.0), 1);
+  EXPECT_EQ(choose_jacobian_stride(INFINITY), 1);
   // The estimate against its closed form on a uniform rod: bending sqrt(c0) (rho A / E I)^(1/4) L
   // for the steel cantilever at c0 = 1000 (trapezoidal rule, dt = 2 ms) is exactly 10.
   RodModel steel(steel_rod(40));
@@ -199,22 +207,24 @@ TEST(Collocation, DifferenceJacobianGivesNewtonsQuadraticRate) {
   // wrong base or lane, a known column with the wrong sign) leaves a linear rate or no
   // convergence. RK4 (lane columns, known position columns; one interval per segment, lambda ds
   // about 0.5) and the trapezoidal rule in arc length (lane rates), undamped, N = 40, dt = 5 ms.
-  // The RK4 columns also with steps of two intervals (jacobian_stride 2, here lambda 2 ds about
-  // 1): Newton then converges linearly at a rate of about the Jacobian's 1 % error.
-  for (const int variant : {0, 1, 2}) {
+  // The RK4 columns also with steps of two and three intervals (jacobian_stride 2 and 3, here
+  // lambda stride ds about 1 and 1.5): Newton then converges linearly at a rate of about the
+  // Jacobian's error (1 %, 6 %).
+  for (const int variant : {0, 1, 2, 3}) {
     RodSpec spec = soft_arm(40);
     spec.E *= 10;  // gravity number 100: the fall stays resolved at N = 40
     spec.G = spec.E / 3;
     RodModel model(spec);
     CollocationOptions o;
     o.scheme = variant == 2 ? ArcLengthScheme::Trapezoidal : ArcLengthScheme::RK4;
-    o.jacobian_stride = variant == 1 ? 2 : 1;
+    o.jacobian_stride = variant == 1 ? 2 : variant == 3 ? 3 : 1;
     o.refresh_ratio = 0.0;
     Simulator sim(model, 5e-3, 0.0, std::make_unique<CollocationSolver>(o));
     sim.workspace().env.gravity = Vec3(0, 0, -9.81);
     int worst = 0;
     for (int i = 0; i < 40; ++i) worst = std::max(worst, sim.step().iterations);
-    EXPECT_LE(worst, 4) << (variant == 0 ? "RK4" : variant == 1 ? "RK4, stride 2" : "trapezoidal");
+    EXPECT_LE(worst, 4) << (variant == 0 ? "RK4" : variant == 2 ? "trapezoidal" : "RK4, stride 2 or 3: ")
+                        << o.jacobian_stride;
   }
-  EXPECT_THROW(CollocationSolver(CollocationOptions{ArcLengthScheme::RK4, 0, 1e-7, 60, 0.25, 3}), InvalidArgument);
+  EXPECT_THROW(CollocationSolver(CollocationOptions{ArcLengthScheme::RK4, 0, 1e-7, 60, 0.25, 4}), InvalidArgument);
 }

@@ -165,16 +165,28 @@ TEST(ArcLength, LaneSegmentsIntegrateLikeScalarSegments) {
   }
   EXPECT_GT((lanes[1] - lanes[0]).norm(), 1e-6);  // the perturbations matter
   EXPECT_THROW(ode.integrate_lanes(7, 31, lanes.data(), K), InvalidArgument);
-  // Steps of two intervals (odd count: one single step at the end): RK4 of step 2 ds, close to
-  // the single steps but not the same.
+  // Steps of two and three intervals: RK4 of step 2 ds and 3 ds, close to the single steps but
+  // not the same. Their differences to the single steps grow like a high power of the step
+  // (5.3 asymptotically; 3.2 measured on this rod, lambda ds not small): midpoint stages at the
+  // wrong slot (the node before the midpoint) make stride 3 about 100x worse (measured: 0.11 of
+  // the state, a ratio of 270). 12 intervals: 6 or 4 whole steps; 11: a last single step
+  // (stride 2), a last step of two intervals (stride 3).
+  for (const int j1 : {19, 18}) {
+    std::vector<State> fine = ys, two = ys, three = ys;
+    ASSERT_TRUE(ode.integrate_lanes(7, j1, fine.data(), K, 1));
+    ASSERT_TRUE(ode.integrate_lanes(7, j1, two.data(), K, 2));
+    ASSERT_TRUE(ode.integrate_lanes(7, j1, three.data(), K, 3));
+    const double y = fine[0].lpNorm<Eigen::Infinity>();
+    const double d2 = (two[0] - fine[0]).lpNorm<Eigen::Infinity>(), d3 = (three[0] - fine[0]).lpNorm<Eigen::Infinity>();
+    EXPECT_LT(d3, 5e-3 * y) << j1;
+    EXPECT_GT(d2, 1e-11 * y) << j1;
+    if (j1 == 19) {
+      EXPECT_GT(d3 / d2, 2.0);
+      EXPECT_LT(d3 / d2, 8.0);
+    }
+  }
   std::vector<State> coarse = ys;
-  ASSERT_TRUE(ode.integrate_lanes(7, 19, coarse.data(), K, 2));
-  std::vector<State> fine = ys;
-  ASSERT_TRUE(ode.integrate_lanes(7, 19, fine.data(), K, 1));
-  const double d = (coarse[0] - fine[0]).lpNorm<Eigen::Infinity>(), y = fine[0].lpNorm<Eigen::Infinity>();
-  EXPECT_LT(d, 1e-3 * y);
-  EXPECT_GT(d, 1e-14 * y);
-  EXPECT_THROW(ode.integrate_lanes(7, 19, coarse.data(), K, 3), InvalidArgument);
+  EXPECT_THROW(ode.integrate_lanes(7, 19, coarse.data(), K, 4), InvalidArgument);
 }
 
 TEST(ArcLength, SegmentGroupsIntegrateAndRecordLikeScalarSegments) {

@@ -41,8 +41,10 @@ class ArcLength {
   bool residual_lanes(const double* x, double* r, int lanes);
   // RK4 over intervals [j0, j1) from `lanes` start states at once (in place), as integrate()
   // but without recording nodes: the difference columns of multiple shooting and collocation.
-  // stride 2: RK4 steps of two intervals with stages at the nodes' own slots (half the work, a
-  // Jacobian accurate to about (lambda 2 ds)^5 / 120 relative).
+  // stride 2 or 3: RK4 steps of that many intervals while they fit (then one of the two or one
+  // intervals left), midpoint stages at the middle node's slot or the middle interval's
+  // midpoint slot (1/2 or 1/3 of the work, a Jacobian accurate to about
+  // (lambda stride ds)^5 / 120 relative).
   bool integrate_lanes(int j0, int j1, State* y, int lanes, int stride = 1);
   // Collocation's residual sweeps, with the segments [jb[i], jb[i+1]) integrated side by side,
   // kMaxLanes at a time (group g: segments g K .. g K + K - 1). begin_segment_sweeps() packs

@@ -37,9 +37,9 @@ struct CollocationOptions {
   int max_iterations = 60;
   // A kept factorization is refreshed when one Newton step reduces |F|_2 by less than this.
   double refresh_ratio = 0.25;
-  // RK4 difference columns: 1 as the residual's RK4 steps, 2 with steps of two intervals (half
-  // the work; the Jacobian is accurate to about (lambda 2 ds)^5 / 120 relative, see
-  // kCoarseJacobianPerInterval in solver_choice.hpp).
+  // RK4 difference columns: 1 as the residual's RK4 steps, 2 or 3 with steps of that many
+  // intervals (1/2 or 1/3 of the work; the Jacobian is accurate to about
+  // (lambda stride ds)^5 / 120 relative, see choose_jacobian_stride in solver_choice.hpp).
   int jacobian_stride = 1;
 };
 
@@ -62,7 +62,7 @@ class CollocationSolver : public BoundarySolver {
   // reallocates the solver's buffers once. segments(): the M of the last solve.
   void set_segments(int M);
   int segments() const;
-  // The RK4 difference columns' stride (1 or 2) from the next refresh on.
+  // The RK4 difference columns' stride (1, 2 or 3) from the next refresh on.
   void set_jacobian_stride(int stride);
   int jacobian_stride() const;
   // The arc-length scheme from the next solve on; Trapezoidal implies one interval per segment.

@@ -38,13 +38,18 @@ constexpr double kSegmentExponent = 3.0;
 // (collocation.hpp, ArcLengthScheme::Trapezoidal).
 constexpr double kTrapezoidalPerInterval = 1.0;
 
-// Where every interval's lambda ds is at most this, auto's RK4 collocation takes its difference
-// Jacobian with RK4 steps of two intervals (CollocationOptions::jacobian_stride = 2): lambda 2 ds
-// <= 1 keeps its relative error near 1 %. On the soft arm of bench_rod.py (N 100, dt 5 ms,
-// lambda ds about 0.3) a step took 19 % (undamped) and 23 % (damped) fewer instructions for
-// 0.4 more Newton iterations; on the convergence grid with stride 2 everywhere the same runs
-// converged, mean iterations 6.68 -> 6.70.
-constexpr double kCoarseJacobianPerInterval = 0.5;
+// auto's RK4 collocation takes its difference Jacobian with RK4 steps of `stride` intervals
+// (CollocationOptions::jacobian_stride): the largest stride up to kMaxJacobianStride whose step
+// keeps lambda stride ds <= kCoarseJacobianStep, where the Jacobian's relative error, about
+// (lambda stride ds)^5 / 120, stays near 1 %. On the soft arm of bench_rod.py (N 100, dt 5 ms,
+// lambda ds 0.17 damped, 0.22 undamped) stride 2 took 19 % (undamped) and 23 % (damped) fewer
+// instructions than single steps for 0.4 more Newton iterations; stride 3 saves a further 4 %
+// and 2 % of the time for 0.3-0.6 more. On the convergence grid the same runs converged with
+// stride 2 everywhere (mean iterations 6.68 -> 6.70).
+constexpr double kCoarseJacobianStep = 1.0;
+constexpr int kMaxJacobianStride = 3;
+// The stride for a rod whose largest lambda ds is `per_interval` (1 where it is not finite).
+int choose_jacobian_stride(double per_interval);
 
 // 1 (single shooting) up to kSingleShootingExponent, else ceil(exponent / kSegmentExponent)
 // segments rounded up to a multiple of ArcLength::kMaxLanes, at least 2 and at most N.
