@@ -17,6 +17,13 @@ namespace {
 constexpr int kZ = 18;  // unknowns per node j >= 1: p, rotation increment, n, m, q, w
 constexpr double kMaxTurn = 0.3;  // [rad] per Newton step and node
 constexpr double kMaxMove = 0.1;  // [L] per Newton step and node
+// The refresh decision of newton() (refresh_pays): the contraction of |F| per iteration after a
+// refresh (1e-3 to 4e-3 measured mid-step on the soft arm of bench_rod.py), and the weight of a
+// refresh's cost. The kept factorization's estimate is optimistic (its rate worsens as the
+// iterate moves away from where it was formed); of the weights 1, 0.7, 0.5 and 0.35, 0.5 gave
+// the shortest median steps at N 40, 100 and 200 (bench_rod.py, undamped and damped).
+constexpr double kFreshRate = 3e-3;
+constexpr double kRefreshCostWeight = 0.5;
 
 // RK4 steps integrate_lanes takes over n intervals with the given stride (its loop).
 int coarse_steps(int n, int stride) {
@@ -150,6 +157,9 @@ struct CollocationSolver::Impl {
   long factorizations = 0;
   long intervals = 0;       // RK4 intervals integrated in this solve
   long lane_intervals = 0;  // RK4 intervals integrated in lane passes (difference columns)
+  // The refresh decision's costs, in RK4 steps of kMaxLanes lanes: a residual sweep's (packed
+  // RK4 segments) and the last refresh's difference columns.
+  long sweep_lane_steps = 0, refresh_lane_steps = 0;
   // RK4 residual sweeps with the segments side by side (no node terms), and whether the last
   // sweep's recordings still wait in ArcLength's packs.
   bool packed = false, record_pending = false;
@@ -196,6 +206,15 @@ struct CollocationSolver::Impl {
     Rv.setZero(n);
     Rt.setZero(n);
     dz.setZero(n);
+    // A residual sweep integrates the segments in groups of kMaxLanes, each as long as its
+    // longest segment.
+    constexpr int K = ArcLength::kMaxLanes;
+    sweep_lane_steps = 0;
+    for (int g = 0; g * K < M; ++g) {
+      int longest = 0;
+      for (int i = g * K; i < std::min(M, g * K + K); ++i) longest = std::max(longest, jb[i + 1] - jb[i]);
+      sweep_lane_steps += longest;
+    }
     jac_valid = false;
     count = 0;
     hist_step = -2;
@@ -324,6 +343,7 @@ struct CollocationSolver::Impl {
   // written here, so the factorization's storage needs no clearing.
   bool jacobian() {
     jac_valid = false;
+    const long lane0 = lane_intervals;
     lu.resize(M, ode->terms.empty(), trap ? -1.0 : 1.0);
     double r[kZ];
     constexpr int K = ArcLength::kMaxLanes;
@@ -422,6 +442,7 @@ struct CollocationSolver::Impl {
       }
     }
     factorizations++;
+    refresh_lane_steps = lane_intervals - lane0;
     jac_valid = lu.factor();
     return jac_valid;
   }
@@ -483,10 +504,22 @@ struct CollocationSolver::Impl {
       Ye.swap(Yet);
       Rv.swap(Rt);
       f2 = ft2;
-      need_jac = full_newton || (!jac_fresh && ratio > opt.refresh_ratio);
+      need_jac = full_newton || (!jac_fresh && (ratio > opt.refresh_ratio || refresh_pays(ratio)));
       jac_fresh = false;
     }
     return 0;
+  }
+
+  // Whether a refresh now is expected to cost less than going on with the kept factorization
+  // (RK4 lane sweeps only). With the kept one, |F| falls by `ratio` per iteration: about
+  // log(|F| / tol) / log(1 / ratio) more iterations; after a refresh by kFreshRate. A refresh
+  // costs its RK4 lane steps over a sweep's, plus about one iteration for the factorization.
+  bool refresh_pays(double ratio) const {
+    if (!packed || !(ratio > 0) || sweep_lane_steps == 0 || refresh_lane_steps == 0) return false;
+    const double lr = std::log(std::max(Rv.lpNorm<Eigen::Infinity>(), opt.tol) / opt.tol);
+    const double saved = lr / std::log(1.0 / ratio) - lr / std::log(1.0 / kFreshRate);
+    const double cost = static_cast<double>(refresh_lane_steps) / sweep_lane_steps + 1.0;
+    return saved > kRefreshCostWeight * cost;
   }
 
   // ---- prediction ---------------------------------------------------------------------------

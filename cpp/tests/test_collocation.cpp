@@ -176,6 +176,33 @@ TEST(Collocation, TrapezoidalInArcLengthIsSecondOrder) {
   EXPECT_LT(e20, 1e-3);
 }
 
+TEST(Collocation, RefreshesTheJacobianWhenThatIsCheaper) {
+  // The soft arm of bench_rod.py (gravity number 300, N = 100, dt = 5 ms, undamped, auto: 12
+  // RK4 segments). A kept factorization contracts the residual by about 0.1 per iteration,
+  // a fresh one by about 0.003, and a refresh costs about six iterations: newton() refreshes
+  // where its cost model says that saves work (refresh_pays), not only when a step contracts
+  // by less than refresh_ratio. Measured over steps 50-150: 6.1 Newton iterations and 1.24
+  // refreshes per step; with the ratio rule alone 8.2 and 0.91; with the refresh's cost taken as
+  // one iteration 6.0 and 1.7.
+  RodSpec spec = soft_arm(100);
+  spec.E *= 1000.0 / 300.0;
+  spec.G = spec.E / 3;
+  RodModel model(spec);
+  Simulator sim(model, 5e-3, 0.0, make_auto());
+  sim.workspace().env.gravity = Vec3(0, 0, -9.81);
+  for (int i = 0; i < 50; ++i) sim.step();
+  long iters = 0, refreshes = 0;
+  for (int i = 0; i < 100; ++i) {
+    const SolveReport& r = sim.step();
+    iters += r.iterations;
+    refreshes += r.jacobian_updates;
+  }
+  EXPECT_EQ(sim.last_report().method, SolveMethod::Collocation);
+  EXPECT_LT(iters / 100.0, 7.4);
+  EXPECT_GT(refreshes / 100.0, 1.0);
+  EXPECT_LT(refreshes / 100.0, 1.5);
+}
+
 TEST(Collocation, TrapezoidalInBothKeepsTheEnergyOfAReleasedCantilever) {
   // The box scheme: the released steel cantilever at N = 40, dt = 1 ms, where the RK4 stage-slot
   // scheme's spurious modes grow under the trapezoidal rule (docs/cosserat.md).
