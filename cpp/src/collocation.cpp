@@ -92,6 +92,24 @@ class BlockSystem {
     }
   }
   void T(int k, int c, double v) { lu_.T(k, reduced_ ? c - 3 : c) = v; }
+  // Row k of A(i) at the m <= kMaxLanes columns c0 .. c0 + m - 1: one run of the row-major
+  // storage (the difference columns of a lane pass, written by rows).
+  void A_row(int i, int k, int c0, const double* v, int m) {
+    double* d = !reduced_ ? &lu_.A(i, k, c0)
+                : k < 3   ? &pa_[(static_cast<size_t>(i) * 3 + k) * kZ + c0]
+                          : &lu_.A(i, k - 3, i == 0 ? c0 : c0 - 3);
+    for (int q = 0; q < m; ++q) d[q] = v[q];
+  }
+  // Columns c0 .. c1 - 1 of B(i) set to minus the identity's (the continuity columns of the
+  // additive components), row by row.
+  void B_minus_identity(int i, int c0, int c1) {
+    for (int k = 0; k < kZ; ++k) {
+      double* d = !reduced_ ? &lu_.B(i, k, c0)
+                  : k < 3   ? &pb_[(static_cast<size_t>(i) * 3 + k) * kZ + c0]
+                            : &lu_.B(i, k - 3, c0 - 3);
+      for (int c = c0; c < c1; ++c) d[c - c0] = k == c ? -1.0 : 0.0;
+    }
+  }
   bool factor() { return lu_.factor(); }
 
   // x: the right-hand side, rows as the residual (kZ per block, 6 at the free end), in place to
@@ -362,6 +380,10 @@ struct CollocationSolver::Impl {
         const bool coarse = stride > 1;
         int c0 = first;
         bool base_lane = coarse;
+        if (i > 0) {  // an additive component moves the continuity by -1 in its own row
+          if (first < 3) lu.B_minus_identity(i - 1, first, 3);
+          lu.B_minus_identity(i - 1, 6, kZ);
+        }
         while (c0 < nc) {
           const int off = base_lane ? 1 : 0;
           const int m = std::min(K - off, nc - c0);
@@ -371,10 +393,7 @@ struct CollocationSolver::Impl {
             const int c = c0 + q;
             eps[q] = perturbed_start(i, c, ys[off + q]);
             if (i == 0) continue;
-            if (c < 3 || c >= 6) {  // an additive component: continuity moves by -1 in its own row
-              for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, k == c ? -1.0 : 0.0);
-              continue;
-            }
+            if (c < 3 || c >= 6) continue;  // additive: B_minus_identity above
             continuity(Ye[i - 1], ys[off + q], r);
             for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) * (1.0 / eps[q]));
           }
@@ -384,15 +403,17 @@ struct CollocationSolver::Impl {
             end_residual(i, ys[0], rbase);
             rb = rbase;
           }
+          double cols[kZ][K];  // this pass's columns, by rows
           for (int q = 0; q < m; ++q) {
             end_residual(i, ys[off + q], r);
             const double inv = 1.0 / eps[q];
-            for (int k = 0; k < nr; ++k) {
-              const double v = (r[k] - rb[k]) * inv;
-              if (i < M - 1)
-                lu.A(i, k, c0 + q, v);
-              else
-                lu.T(k, c0 + q, v);
+            for (int k = 0; k < nr; ++k) cols[k][q] = (r[k] - rb[k]) * inv;
+          }
+          for (int k = 0; k < nr; ++k) {
+            if (i < M - 1) {
+              lu.A_row(i, k, c0, cols[k], m);
+            } else {
+              for (int q = 0; q < m; ++q) lu.T(k, c0 + q, cols[k][q]);
             }
           }
           c0 += m;
