@@ -10,8 +10,9 @@
 // (abd_lu.hpp: O(M) work and stable row pivoting; without node terms the positions are solved
 // by a recurrence after the other 15 unknowns per node), with a difference Jacobian (the
 // columns of a segment start integrated kMaxLanes at a time in SIMD lanes, optionally with RK4
-// steps of two intervals: CollocationOptions::jacobian_stride) whose factorization is kept
-// across steps while it contracts well. The residual sweeps integrate the segments side by
+// steps of two or three intervals: CollocationOptions::jacobian_stride) whose factorization is
+// kept across steps while it contracts well and a refresh is not expected to save work (a cost
+// model in iterations, collocation.cpp). The residual sweeps integrate the segments side by
 // side, one per lane (ArcLength::integrate_segment_group). The segment starts are predicted
 // from the last steps (the last solution or the linear prediction, whichever predicted the last
 // step best); a trust region on the geometry keeps Newton from jumping to another root.
