@@ -480,9 +480,9 @@ struct CollocationSolver::Impl {
   }
 
   // Newton's method (as in multiple_shooting.cpp): a kept factorization must reduce |F|_2 by
-  // 2x per step, else it is refreshed at the current iterate; it is also refreshed after a step
-  // whose ratio |F_new|_2 / |F|_2 exceeds refresh_ratio, or where refresh_pays; a fresh one takes Armijo
-  // backtracking steps. The last residual evaluated is the returned point's.
+  // 2x per step, else it is refreshed at the current iterate; it is also refreshed after a
+  // step whose ratio |F_new|_2 / |F|_2 exceeds refresh_ratio, or where refresh_pays; a fresh
+  // one takes Armijo backtracking steps. The last residual evaluated is the returned point's.
   int newton(bool fresh, bool full_newton, long& iters) {
     if (!residual(x, Y, Ye, Rv)) return -4;
     double f2 = Rv.squaredNorm();
