@@ -73,40 +73,20 @@ class BlockSystem {
   bool reduced() const { return reduced_; }
   // Entries by full row k (0 .. kZ-1) and column c (node unknowns 0 .. kZ-1; base 0 .. 5). In
   // reduced form the position columns are known and are not set.
-  void A(int i, int k, int c, double v) {
-    if (!reduced_) {
-      lu_.A(i, k, c) = v;
-    } else if (k < 3) {
-      pa_[(static_cast<size_t>(i) * 3 + k) * kZ + c] = v;
-    } else {
-      lu_.A(i, k - 3, i == 0 ? c : c - 3) = v;
-    }
-  }
-  void B(int i, int k, int c, double v) {
-    if (!reduced_) {
-      lu_.B(i, k, c) = v;
-    } else if (k < 3) {
-      pb_[(static_cast<size_t>(i) * 3 + k) * kZ + c] = v;
-    } else {
-      lu_.B(i, k - 3, c - 3) = v;
-    }
-  }
+  void A(int i, int k, int c, double v) { *a_at(i, k, c) = v; }
+  void B(int i, int k, int c, double v) { *b_at(i, k, c) = v; }
   void T(int k, int c, double v) { lu_.T(k, reduced_ ? c - 3 : c) = v; }
   // Row k of A(i) at the m <= kMaxLanes columns c0 .. c0 + m - 1: one run of the row-major
   // storage (the difference columns of a lane pass, written by rows).
   void A_row(int i, int k, int c0, const double* v, int m) {
-    double* d = !reduced_ ? &lu_.A(i, k, c0)
-                : k < 3   ? &pa_[(static_cast<size_t>(i) * 3 + k) * kZ + c0]
-                          : &lu_.A(i, k - 3, i == 0 ? c0 : c0 - 3);
+    double* d = a_at(i, k, c0);
     for (int q = 0; q < m; ++q) d[q] = v[q];
   }
   // Columns c0 .. c1 - 1 of B(i) set to minus the identity's (the continuity columns of the
   // additive components), row by row.
   void B_minus_identity(int i, int c0, int c1) {
     for (int k = 0; k < kZ; ++k) {
-      double* d = !reduced_ ? &lu_.B(i, k, c0)
-                  : k < 3   ? &pb_[(static_cast<size_t>(i) * 3 + k) * kZ + c0]
-                            : &lu_.B(i, k - 3, c0 - 3);
+      double* d = b_at(i, k, c0);
       for (int c = c0; c < c1; ++c) d[c - c0] = k == c ? -1.0 : 0.0;
     }
   }
@@ -145,6 +125,18 @@ class BlockSystem {
   }
 
  private:
+  // Where entry (k, c) of A(i) or B(i) is stored: the LU's block, or (reduced, k < 3) the
+  // position rows; a row's columns are contiguous in either.
+  double* a_at(int i, int k, int c) {
+    if (!reduced_) return &lu_.A(i, k, c);
+    if (k < 3) return &pa_[(static_cast<size_t>(i) * 3 + k) * kZ + c];
+    return &lu_.A(i, k - 3, i == 0 ? c : c - 3);
+  }
+  double* b_at(int i, int k, int c) {
+    if (!reduced_) return &lu_.B(i, k, c);
+    if (k < 3) return &pb_[(static_cast<size_t>(i) * 3 + k) * kZ + c];
+    return &lu_.B(i, k - 3, c - 3);
+  }
   int M_ = 0;
   bool reduced_ = false;
   double sign_a_ = 0;
