@@ -31,6 +31,7 @@ add_library(softarm_core STATIC
   cpp/src/warm_start.cpp
   cpp/src/arclength.cpp
   cpp/src/arclength_lanes.cpp
+  cpp/src/arclength_staggered.cpp
   cpp/src/shooting.cpp
   cpp/src/multiple_shooting.cpp
   cpp/src/collocation.cpp

@@ -77,7 +77,7 @@ nb::dict report_dict(const SolveReport& r) {
   d["sensitivity_exponent"] = r.sensitivity;
   d["substeps"] = r.substeps;
   d["jacobian_updates"] = r.jacobian_updates;
-  d["arc_length_scheme"] = r.trapezoidal ? "trapezoidal" : "rk4";
+  d["arc_length_scheme"] = r.staggered ? "staggered" : r.trapezoidal ? "trapezoidal" : "rk4";
   return d;
 }
 
@@ -162,11 +162,13 @@ NB_MODULE(_core, m) {
         co.max_iterations = max_iterations;
         co.segments = segments;
         if (solver == "collocation_trapezoidal") co.scheme = ArcLengthScheme::Trapezoidal;
-        if (solver == "collocation" || solver == "collocation_trapezoidal") bs = std::make_unique<CollocationSolver>(co);
+        if (solver == "collocation_staggered") co.scheme = ArcLengthScheme::Staggered;
+        if (solver == "collocation" || solver == "collocation_trapezoidal" || solver == "collocation_staggered")
+          bs = std::make_unique<CollocationSolver>(co);
         else if (solver == "auto") bs = std::make_unique<AutoSolver>(o, mo, co);
         else if (!bs)
-          throw InvalidArgument("solver must be 'auto', 'shooting', 'multiple_shooting', 'collocation' or 'collocation_trapezoidal', got '" +
-                                solver + "'");
+          throw InvalidArgument("solver must be 'auto', 'shooting', 'multiple_shooting', 'collocation', "
+                                "'collocation_trapezoidal' or 'collocation_staggered', got '" + solver + "'");
         new (self) Simulator(model, dt, alpha, std::move(bs));
         self->set_solver_name(solver, segments);
       }, "model"_a, "dt"_a, "alpha"_a, "solver"_a = "auto", "tol"_a = ShootingOptions{}.tol,

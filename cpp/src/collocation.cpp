@@ -188,8 +188,15 @@ struct CollocationSolver::Impl {
   int back(int i) const { return (head - 1 - i + 2 * kHist) % kHist; }  // i = 0: newest
 
   int requested = 0;  // set_segments
-  bool trap = false, trap_wanted = false;  // the trapezoidal rule in arc length (set_scheme)
-  explicit Impl(const CollocationOptions& o) : opt(o), trap_wanted(o.scheme == ArcLengthScheme::Trapezoidal) {
+  // The arc-length scheme (set_scheme): trap, stag the trapezoidal rule or the staggered
+  // scheme, both with every node's unknowns (nodal).
+  ArcLengthScheme scheme = ArcLengthScheme::RK4, scheme_wanted = ArcLengthScheme::RK4;
+  bool trap = false, stag = false, nodal = false;
+  // Staggered scheme: the midpoints and the nodes' cell sources (F, G) at the point of the last
+  // evaluation.
+  std::vector<ArcLength::MidPoint> mid;
+  std::vector<Vec3> cf, cg;
+  explicit Impl(const CollocationOptions& o) : opt(o), scheme_wanted(o.scheme) {
     if (o.jacobian_stride < 1 || o.jacobian_stride > 3)
       throw InvalidArgument("CollocationOptions::jacobian_stride must be 1, 2 or 3");
   }
@@ -200,15 +207,21 @@ struct CollocationSolver::Impl {
   void prepare(ArcLength& o, int segments) {
     ode = &o;
     const int NN = o.model().N();
-    const int MM = trap_wanted ? NN + 1 : std::clamp(segments, 2, NN);
-    if (NN == N && MM == M && trap == trap_wanted && !Y.empty()) return;
-    trap = trap_wanted;
+    const int MM = scheme_wanted != ArcLengthScheme::RK4 ? NN + 1 : std::clamp(segments, 2, NN);
+    if (NN == N && MM == M && scheme == scheme_wanted && !Y.empty()) return;
+    scheme = scheme_wanted;
+    trap = scheme == ArcLengthScheme::Trapezoidal;
+    stag = scheme == ArcLengthScheme::Staggered;
+    nodal = trap || stag;
+    mid.resize(NN);
+    cf.resize(NN + 1);
+    cg.resize(NN + 1);
     N = NN;
     M = MM;
     n = 6 + kZ * (M - 1);
     L = o.model().spec().length;
     jb.resize(M + 1);
-    for (int i = 0; i <= M; ++i) jb[i] = trap ? std::min(i, N) : (i * N) / M;
+    for (int i = 0; i <= M; ++i) jb[i] = nodal ? std::min(i, N) : (i * N) / M;
     for (auto* v : {&Y, &Yt, &Ye, &Yet}) v->assign(M, State::Zero());
     for (auto& v : hist) v.assign(M, State::Zero());
     for (auto& v : cand) v.assign(M, State::Zero());
@@ -272,6 +285,90 @@ struct CollocationSolver::Impl {
     for (int k = 0; k < 12; ++k) r[6 + k] = (yb[12 + k] - ya[12 + k] - hh * (fa[12 + k] + fb[12 + k])) * isc[6 + k];
   }
 
+  // Scaled residual of the staggered scheme on interval i: the kinematics from node i to i + 1
+  // through midpoint a (i + 1/2), and the momentum balance of node i + 1's cell between a and
+  // b (i + 3/2; b = null for the tip's half cell, whose outer face is the free end with node
+  // N's n, m): the forces' moment about the node takes their lever ds/2 p_s at each face.
+  void stag_interval(const State& yi, const State& yn, const ArcLength::MidPoint& a,
+                     const ArcLength::MidPoint* b, const Vec3& F, const Vec3& G, double* r) const {
+    const double ds = ode->model().ds(), hc = b ? ds : 0.5 * ds;
+    const Vec3 dp = yn.segment<3>(0) - yi.segment<3>(0) - ds * a.ps;
+    const Eigen::Map<const Mat3> Rn(yn.data() + 3);
+    const Vec3 e = so3::cayley_log((a.R * a.half).transpose() * Rn);
+    const Vec3 nb = b ? b->n : Vec3(yn.segment<3>(12)), mb = b ? b->m : Vec3(yn.segment<3>(15));
+    Vec3 lever = a.ps.cross(a.n);
+    if (b) lever += b->ps.cross(b->n);
+    const Vec3 rn = nb - a.n - hc * F;
+    const Vec3 rm = mb - a.m + 0.5 * ds * lever - hc * G;
+    const Vec3 qm = 0.5 * (yi.segment<3>(18) + yn.segment<3>(18)), wm = 0.5 * (yi.segment<3>(21) + yn.segment<3>(21));
+    const Vec3 rq = yn.segment<3>(18) - yi.segment<3>(18) - ds * (a.vt - a.u.cross(qm) + wm.cross(a.v));
+    const Vec3 rw = yn.segment<3>(21) - yi.segment<3>(21) - ds * (a.ut - a.u.cross(wm));
+    for (int k = 0; k < 3; ++k) {
+      r[k] = dp[k] * isc[k];
+      r[3 + k] = e[k];
+      r[6 + k] = rn[k] * isc[6 + k];
+      r[9 + k] = rm[k] * isc[9 + k];
+      r[12 + k] = rq[k] * isc[12 + k];
+      r[15 + k] = rw[k] * isc[15 + k];
+    }
+  }
+
+  // The base reaction n(0), m(0) of the staggered scheme from the half cell [0, ds/2].
+  void stag_base(Vec3& n0, Vec3& m0) const {
+    const double hh = 0.5 * ode->model().ds();
+    const ArcLength::MidPoint& a = mid[0];
+    n0 = a.n - hh * cf[0];
+    m0 = a.m + hh * a.ps.cross(a.n) - hh * cg[0];
+  }
+
+  // The staggered scheme's residuals at (xs, Ys), with the node outputs and slots recorded.
+  bool stag_residual(const Eigen::Matrix<double, 6, 1>& xs, std::vector<State>& Ys, Eigen::VectorXd& r) {
+    ode->base_state(xs.data(), Ys[0]);  // n, m: the first midpoint's, in its material frame
+    for (int i = 0; i < N; ++i) ode->staggered_mid(i, Ys[i], mid[i]);
+    for (int j = 0; j <= N; ++j) ode->staggered_node(j, Ys[j], cf[j], cg[j]);
+    for (int i = 0; i < N; ++i)
+      stag_interval(Ys[i], Ys[i + 1], mid[i], i + 1 < N ? &mid[i + 1] : nullptr, cf[i + 1], cg[i + 1], r.data() + kZ * i);
+    intervals += N / 4 + 1;  // about as many evaluations as the trapezoidal rule's
+    const bool ok = ode->tip_residual(Ys[N], r.data() + kZ * N);
+    // Outputs: a node's wrench is the mean of its two faces' (the base's and the tip's from
+    // their half cells).
+    Vec3 n0, m0;
+    stag_base(n0, m0);
+    ode->record_staggered_node(0, Ys[0], n0, m0);
+    for (int j = 1; j < N; ++j)
+      ode->record_staggered_node(j, Ys[j], 0.5 * (mid[j - 1].n + mid[j].n), 0.5 * (mid[j - 1].m + mid[j].m));
+    ode->record_staggered_node(N, Ys[N], Ys[N].segment<3>(12), Ys[N].segment<3>(15));
+    for (int i = 0; i < N; ++i)
+      ode->record_staggered_mid(i, mid[i], 0.5 * (Ys[i].segment<3>(18) + Ys[i + 1].segment<3>(18)),
+                                0.5 * (Ys[i].segment<3>(21) + Ys[i + 1].segment<3>(21)));
+    return ok && r.allFinite();
+  }
+
+  // A node's unknowns in the staggered scheme from committed node states s and the committed
+  // midpoint slots: the midpoint wrench (material frame) from (3.8) in Kelvin-Voigt form,
+  // R^T n = K (v - v*) + B v_t + the actuators' share; the tip keeps its global n, m.
+  void store_staggered_state(const Workspace& ws, int j, State& o) const {
+    store_node_state(ws.cur, j, o);
+    if (j >= N) return;
+    const int slot = 4 * j + 1;
+    const SectionProps& sec = ws.sec[2 * j + 1];
+    const SlotValues &x = ws.slot_cur[slot], &xt = ws.slot_rate[slot];
+    Vec3 nl = sec.k_se.cwiseProduct(x.ev) + sec.b_se.cwiseProduct(xt.ev);
+    Vec3 ml = sec.k_bt.cwiseProduct(x.eu) + sec.b_bt.cwiseProduct(xt.eu);
+    if (ws.actuators.active) {
+      nl += ws.load_scale * ws.actuators.n_local[slot];
+      ml += ws.load_scale * ws.actuators.m_local[slot];
+    }
+    o.segment<3>(12) = nl;
+    o.segment<3>(15) = ml;
+  }
+  void store_state(const Workspace& ws, int j, State& o) const {
+    if (stag)
+      store_staggered_state(ws, j, o);
+    else
+      store_node_state(ws.cur, j, o);
+  }
+
   // RK4 over segment i from start state y0 (3.1), (3.2); records nodes jb[i] .. jb[i+1]-1.
   bool integrate(int i, const State& y0, State& ye) {
     ye = y0;
@@ -283,6 +380,7 @@ struct CollocationSolver::Impl {
   // RK4 slot in ws.trial, as a single-shooting integration does.
   bool residual(const Eigen::Matrix<double, 6, 1>& xs, std::vector<State>& Ys, std::vector<State>& Yes,
                 Eigen::VectorXd& r) {
+    if (stag) return stag_residual(xs, Ys, r);
     ode->base_state(xs.data(), Ys[0]);
     bool ok = true;
     if (trap) {  // Ye holds the rates f(y) at the nodes
@@ -354,7 +452,8 @@ struct CollocationSolver::Impl {
   bool jacobian() {
     jac_valid = false;
     const long lane0 = lane_intervals;
-    lu.resize(M, ode->terms.empty(), trap ? -1.0 : 1.0);
+    lu.resize(M, ode->terms.empty(), nodal ? -1.0 : 1.0);
+    if (stag) return stag_jacobian();
     double r[kZ];
     constexpr int K = ArcLength::kMaxLanes;
     State ys[K];
@@ -460,6 +559,42 @@ struct CollocationSolver::Impl {
     return jac_valid;
   }
 
+  // The staggered scheme's difference Jacobian: a node's unknowns enter its midpoint (i + 1/2)
+  // and its cell, so a column changes the residuals of intervals i - 1 and i (or the tip's).
+  bool stag_jacobian() {
+    // The midpoints and cells at the iterate (the last residual may have been a trial point's).
+    for (int i = 0; i < N; ++i) ode->staggered_mid(i, Y[i], mid[i]);
+    for (int j = 0; j <= N; ++j) ode->staggered_node(j, Y[j], cf[j], cg[j]);
+    double r[kZ];
+    State yp;
+    ArcLength::MidPoint mp;
+    Vec3 fp, gp;
+    for (int i = 0; i <= N; ++i) {
+      const int nc = i == 0 ? 6 : kZ;
+      const int first = i > 0 && lu.reduced() ? 3 : 0;
+      for (int c = first; c < nc; ++c) {
+        const double inv = 1.0 / perturbed_start(i, c, yp);
+        if (i < N) ode->staggered_mid(i, yp, mp);
+        ode->staggered_node(i, yp, fp, gp);
+        if (i >= 1) {
+          stag_interval(Y[i - 1], yp, mid[i - 1], i < N ? &mp : nullptr, fp, gp, r);
+          for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) * inv);
+        }
+        if (i < N) {
+          stag_interval(yp, Y[i + 1], mp, i + 1 < N ? &mid[i + 1] : nullptr, cf[i + 1], cg[i + 1], r);
+          for (int k = 0; k < kZ; ++k) lu.A(i, k, c, (r[k] - Rv[kZ * i + k]) * inv);
+        } else {
+          ode->tip_residual(yp, r);
+          for (int k = 0; k < 6; ++k) lu.T(k, c, (r[k] - Rv[kZ * N + k]) * inv);
+        }
+      }
+    }
+    factorizations++;
+    refresh_lane_steps = 0;
+    jac_valid = lu.factor();
+    return jac_valid;
+  }
+
   // Trial point U + lam dz into (xt, Yt).
   void trial_point(double lam) {
     for (int k = 0; k < 6; ++k) xt[k] = x[k] + lam * dz[k];
@@ -561,10 +696,10 @@ struct CollocationSolver::Impl {
       cand_step = -3;
     }
     std::vector<State>& h = hist[head];
-    for (int i = 0; i < M; ++i) store_node_state(ws.cur, jb[i], h[i]);
-    for (int c = 0; c < 3; ++c) {
-      hx[head][c] = ws.cur.n[0][c] / ode->force_scale();
-      hx[head][3 + c] = ws.cur.m[0][c] / ode->moment_scale();
+    for (int i = 0; i < M; ++i) store_state(ws, jb[i], h[i]);
+    for (int c = 0; c < 3; ++c) {  // the base unknowns (the staggered scheme's at the midpoint)
+      hx[head][c] = h[0][12 + c] / ode->force_scale();
+      hx[head][3 + c] = h[0][15 + c] / ode->moment_scale();
     }
     head = (head + 1) % kHist;
     count = std::min(count + 1, kHist);
@@ -627,8 +762,16 @@ struct CollocationSolver::Impl {
         x[3 + k] = c[0][15 + k] / ode->moment_scale();
       }
     } else {
-      for (int i = 1; i < M; ++i) store_node_state(ws.cur, jb[i], Y[i]);
+      for (int i = 1; i < M; ++i) store_state(ws, jb[i], Y[i]);
       x = xg;
+      if (stag) {  // its base unknowns are the first midpoint's wrench, not the base reaction
+        State y0;
+        store_staggered_state(ws, 0, y0);
+        for (int k = 0; k < 3; ++k) {
+          x[k] = y0[12 + k] / ode->force_scale();
+          x[3 + k] = y0[15 + k] / ode->moment_scale();
+        }
+      }
     }
   }
 };
@@ -647,10 +790,8 @@ void CollocationSolver::set_jacobian_stride(int stride) {
   impl_->opt.jacobian_stride = stride;
 }
 int CollocationSolver::jacobian_stride() const { return impl_->opt.jacobian_stride; }
-void CollocationSolver::set_scheme(ArcLengthScheme scheme) { impl_->trap_wanted = scheme == ArcLengthScheme::Trapezoidal; }
-ArcLengthScheme CollocationSolver::scheme() const {
-  return impl_->trap ? ArcLengthScheme::Trapezoidal : ArcLengthScheme::RK4;
-}
+void CollocationSolver::set_scheme(ArcLengthScheme scheme) { impl_->scheme_wanted = scheme; }
+ArcLengthScheme CollocationSolver::scheme() const { return impl_->scheme; }
 int CollocationSolver::segments() const { return impl_->M; }
 
 SolveReport CollocationSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& xg, bool fresh) {
@@ -673,7 +814,10 @@ SolveReport CollocationSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>
   s.set_scales(ws);
   const bool stale = s.jac_c0 != ws.c0 || s.jac_sections != ws.sections_version || s.jac_ode != &ode;
   s.initial_guess(ws, xg, dynamic && !retry);
-  s.packed = !s.trap && ode.terms.empty();
+  if (s.stag && !ode.terms.empty())
+    throw InvalidArgument("the staggered arc-length scheme does not take node terms (attach()); use "
+                          "solver='collocation' or 'collocation_trapezoidal'");
+  s.packed = !s.nodal && ode.terms.empty();
   if (s.packed) ode.begin_segment_sweeps(s.jb);
   s.record_pending = false;
   long iters = 0;
@@ -690,6 +834,11 @@ SolveReport CollocationSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>
   }
   if (s.record_pending) ode.record_segment_sweep();  // the returned point's recordings
   xg = s.x;
+  if (s.stag) {  // the callers' base unknowns: the base reaction (3.6)
+    Vec3 n0, m0;
+    s.stag_base(n0, m0);
+    xg << n0 / ode.force_scale(), m0 / ode.moment_scale();
+  }
   SolveReport rep;
   rep.flag = flag;
   rep.iterations = static_cast<int>(iters);
@@ -700,8 +849,9 @@ SolveReport CollocationSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>
   rep.residual = rmax;
   rep.converged = flag == 0 && rmax <= s.opt.tol;
   rep.method = SolveMethod::Collocation;
-  rep.segments = s.trap ? s.N : s.M;
+  rep.segments = s.nodal ? s.N : s.M;
   rep.trapezoidal = s.trap;
+  rep.staggered = s.stag;
   rep.jacobian_updates = static_cast<int>(s.factorizations - fact0);
   return rep;
 }

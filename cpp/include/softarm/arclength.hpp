@@ -60,6 +60,27 @@ class ArcLength {
   // of the trapezoidal rule in arc length.
   void node_rate_lanes(int j, const State* y, State* dy, int lanes);
 
+  // The staggered scheme in arc length (collocation.hpp, ArcLengthScheme::Staggered): the
+  // strains and internal wrench at the midpoint of each interval, the kinematics (p, R, q, w)
+  // and the momentum balance of a cell of length ds around each node (lumped mass).
+  struct MidPoint {
+    Mat3 R, half;        // R_i+1/2 = R_i half, half = exp(ds/2 u^)
+    Vec3 ev, eu, v, u;   // strains (3.8) and their deviations from v*, u*
+    Vec3 vt, ut;         // their time derivatives (3.3)
+    Vec3 n, m, ps;       // global internal force and moment, p_s = R v
+  };
+  // Midpoint of interval i from node i's state y, whose n, m entries hold the midpoint's
+  // internal force and moment in its own material frame (R_i+1/2^T n, R_i+1/2^T m).
+  void staggered_mid(int i, const State& y, MidPoint& o) const;
+  // The cell of node j (the tip's for j = N): n_s = F and m_s = G - p_s^ n of (3.1), (3.3),
+  // (3.22) from y's R, q, w (per unit length).
+  void staggered_node(int j, const State& y, Vec3& F, Vec3& G) const;
+  // Records node j's outputs (p, R, q, w of y; the node's internal force n and moment m, both
+  // global; v, u from (3.8)) and its slots, or the midpoint values of interval i with the
+  // interval's mean q, w (local frames) in its two stage slots.
+  void record_staggered_node(int j, const State& y, const Vec3& n, const Vec3& m);
+  void record_staggered_mid(int i, const MidPoint& o, const Vec3& q, const Vec3& w);
+
   const RodModel& model() const { return model_; }
   Workspace& workspace() { return ws_; }
 

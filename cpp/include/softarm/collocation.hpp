@@ -29,7 +29,15 @@ namespace softarm {
 // but A-stable and symmetric in arc length, so it stays sound where lambda ds is beyond RK4's
 // stability interval (about 2.8), where RK4 collocation diverges; with the trapezoidal rule in
 // time it is the box scheme, whose linearized energy is conserved (docs/cosserat.md).
-enum class ArcLengthScheme { RK4, Trapezoidal };
+// Staggered: the strains and internal wrench at the interval midpoints, the kinematics and the
+// momentum balance of a cell of length ds at each node (lumped mass, as discrete elastic rods):
+// y_j+1 - y_j = ds f(midpoint) for p, R, q, w and n_j+3/2 - n_j+1/2 = ds (node j + 1's
+// inertia and loads) for n, m, with the moment of the forces about the node. Second order and
+// symmetric; a grid-scale wave has the finite frequency 2 c / ds, where the trapezoidal
+// rule's is infinite, so that, unresolved, it becomes the period-2 mode of the trapezoidal rule
+// in time (undamped, and grown by the nonlinearity on soft arms at small dt: docs/cosserat.md).
+// No node terms.
+enum class ArcLengthScheme { RK4, Trapezoidal, Staggered };
 
 struct CollocationOptions {
   ArcLengthScheme scheme = ArcLengthScheme::RK4;
@@ -66,7 +74,8 @@ class CollocationSolver : public BoundarySolver {
   // The RK4 difference columns' stride (1, 2 or 3) from the next refresh on.
   void set_jacobian_stride(int stride);
   int jacobian_stride() const;
-  // The arc-length scheme from the next solve on; Trapezoidal implies one interval per segment.
+  // The arc-length scheme from the next solve on; Trapezoidal and Staggered imply one interval
+  // per segment.
   void set_scheme(ArcLengthScheme scheme);
   ArcLengthScheme scheme() const;
 

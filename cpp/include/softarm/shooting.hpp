@@ -24,6 +24,7 @@ struct SolveReport {
   int substeps = 1;         // the step was taken in this many substeps (Simulator)
   int jacobian_updates = 0; // collocation: Jacobians taken and factorized in this solve
   bool trapezoidal = false; // collocation with the trapezoidal rule in arc length (else RK4)
+  bool staggered = false;   // collocation with the staggered scheme in arc length
 };
 
 class BoundarySolver {
