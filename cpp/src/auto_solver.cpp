@@ -52,8 +52,11 @@ SolveReport AutoSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bo
   // The collocation's prediction history (copies of the segment starts) is kept while it is in
   // use; single shooting's steps do not pay for it.
   if (collocation_last_) collocation_.observe(ode);
+  // Over all nodes: the staggered scheme, whose grid-scale waves keep a finite frequency (the
+  // box scheme's period-2 mode grew on soft arms at small dt: docs/cosserat.md); the box
+  // scheme where node terms are attached, which the staggered scheme does not take.
   auto trapezoidal = [&](const SolveReport& before) {
-    collocation_.set_scheme(ArcLengthScheme::Trapezoidal);
+    collocation_.set_scheme(ode.terms.empty() ? ArcLengthScheme::Staggered : ArcLengthScheme::Trapezoidal);
     collocation_.observe(ode);
     x = x0;
     SolveReport t = add(collocation_.solve(ode, x, fresh), before);

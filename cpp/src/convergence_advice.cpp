@@ -52,8 +52,10 @@ std::string convergence_advice(const FailureCase& fc) {
     const double b = std::hypot(fc.ws.cur.u[j].x(), fc.ws.cur.u[j].y()) * ds;
     if (b > bend) bend = b, at = j;
   }
-  if (fc.report.trapezoidal) {
-    a << "; this solve used the trapezoidal rule in arc length over all " << N
+  const bool nodal = fc.report.trapezoidal || fc.report.staggered;  // every node's unknowns
+  if (nodal) {
+    a << "; this solve used the " << (fc.report.staggered ? "staggered scheme" : "trapezoidal rule")
+      << " in arc length over all " << N
       << " intervals (k ds about " << kl / N << "), so more segments cannot help: the Newton "
          "iteration did not converge from the step's prediction";
   } else if (kl / m_now > 3.0 && m_now < m_need) {
@@ -76,7 +78,7 @@ std::string convergence_advice(const FailureCase& fc) {
   if (bend > 0.5)
     a << ". The last committed shape bends by " << bend << " rad within one interval (node " << at
       << "): the grid does not resolve that bend; more nodes (N) do";
-  if (fc.report.trapezoidal || !(kl / m_now > 3.0 && m_now < m_need))
+  if (nodal || !(kl / m_now > 3.0 && m_now < m_need))
     a << ". Abrupt load changes can be ramped over several steps, material damping (tau) smooths "
          "the step, and a smaller dt shortens it (though it raises k L)";
   return a.str();

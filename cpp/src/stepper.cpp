@@ -303,6 +303,14 @@ double Simulator::kinetic_energy() const {
 double Simulator::elastic_energy() const {
   const int nn = model_.n_nodes();
   double e = 0.0;
+  if (report_.staggered) {  // the staggered scheme's strains live at the midpoints (slot 4 j + 1)
+    for (int i = 0; i + 1 < nn; ++i) {
+      const SectionProps& s = ws_.sec[2 * i + 1];
+      const SlotValues& sv = ws_.slot_cur[4 * i + 1];
+      e += 0.5 * sv.ev.dot(s.k_se.cwiseProduct(sv.ev)) + 0.5 * sv.eu.dot(s.k_bt.cwiseProduct(sv.eu));
+    }
+    return e * model_.ds();
+  }
   for (int j = 0; j < nn; ++j) {
     const SectionProps& s = ws_.sec[2 * j];
     const SlotValues& sv = ws_.slot_cur[j < nn - 1 ? 4 * j : 4 * (nn - 1)];

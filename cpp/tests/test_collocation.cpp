@@ -227,30 +227,57 @@ TEST(Collocation, TrapezoidalInBothKeepsTheEnergyOfAReleasedCantilever) {
   EXPECT_LT((e_max - e_min) / e_max, 2e-3);
 }
 
+TEST(Collocation, StaggeredInArcLengthKeepsTheEnergyOfAReleasedCantilever) {
+  // The staggered scheme under the trapezoidal rule in time, as the box scheme above: its
+  // energy (elastic at the midpoints, kinetic lumped at the nodes) is conserved in the linear
+  // limit, so the drift is set by the nonlinearity and Newton's tolerance (measured 1e-5).
+  RodModel model(steel_rod(40));
+  CollocationOptions o;
+  o.scheme = ArcLengthScheme::Staggered;
+  Simulator sim(model, 1e-3, -0.5, std::make_unique<CollocationSolver>(o));
+  const double EI = 200e9 * M_PI * 1e-12 / 4;
+  sim.workspace().tip.force = Vec3(0.1 * EI / 0.25, 0, 0);
+  sim.solve_static();
+  sim.workspace().tip.force.setZero();
+  sim.step();
+  const long before = allocations_so_far();
+  double e_min = INFINITY, e_max = 0;
+  for (int i = 0; i < 1500; ++i) {
+    const SolveReport r = sim.step();
+    ASSERT_TRUE(r.staggered);
+    const double e = sim.kinetic_energy() + sim.elastic_energy();
+    e_min = std::min(e_min, e);
+    e_max = std::max(e_max, e);
+  }
+  EXPECT_EQ(allocations_so_far() - before, 0);
+  EXPECT_LT((e_max - e_min) / e_max, 2e-4);
+}
+
 TEST(Collocation, DifferenceJacobianGivesNewtonsQuadraticRate) {
   // 40 steps of a soft arm (gravity number 100) released under gravity, with a kept
   // factorization refreshed after every step it takes: Newton's method with a correct Jacobian
   // converges quadratically, so a few iterations suffice. A wrong block (a column against the
   // wrong base or lane, a known column with the wrong sign) leaves a linear rate or no
   // convergence. RK4 (lane columns, known position columns; one interval per segment, lambda ds
-  // about 0.5) and the trapezoidal rule in arc length (lane rates), undamped, N = 40, dt = 5 ms.
+  // about 0.5), the trapezoidal rule in arc length (lane rates) and the staggered scheme (its
+  // midpoint and cell columns), undamped, N = 40, dt = 5 ms.
   // The RK4 columns also with steps of two and three intervals (jacobian_stride 2 and 3, here
   // lambda stride ds about 1 and 1.5): Newton then converges linearly at a rate of about the
   // Jacobian's error (1 %, 6 %).
-  for (const int variant : {0, 1, 2, 3}) {
+  for (const int variant : {0, 1, 2, 3, 4}) {
     RodSpec spec = soft_arm(40);
     spec.E *= 10;  // gravity number 100: the fall stays resolved at N = 40
     spec.G = spec.E / 3;
     RodModel model(spec);
     CollocationOptions o;
-    o.scheme = variant == 2 ? ArcLengthScheme::Trapezoidal : ArcLengthScheme::RK4;
+    o.scheme = variant == 2 ? ArcLengthScheme::Trapezoidal : variant == 4 ? ArcLengthScheme::Staggered : ArcLengthScheme::RK4;
     o.jacobian_stride = variant == 1 ? 2 : variant == 3 ? 3 : 1;
     o.refresh_ratio = 0.0;
     Simulator sim(model, 5e-3, 0.0, std::make_unique<CollocationSolver>(o));
     sim.workspace().env.gravity = Vec3(0, 0, -9.81);
     int worst = 0;
     for (int i = 0; i < 40; ++i) worst = std::max(worst, sim.step().iterations);
-    EXPECT_LE(worst, 4) << (variant == 0 ? "RK4" : variant == 2 ? "trapezoidal" : "RK4, stride 2 or 3: ")
+    EXPECT_LE(worst, 4) << (variant == 0 ? "RK4" : variant == 2 ? "trapezoidal" : variant == 4 ? "staggered" : "RK4, stride 2 or 3: ")
                         << o.jacobian_stride;
   }
   EXPECT_THROW(CollocationSolver(CollocationOptions{ArcLengthScheme::RK4, 0, 1e-7, 60, 0.25, 4}), InvalidArgument);

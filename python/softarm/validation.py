@@ -446,22 +446,10 @@ def convergence_cases() -> list[Row]:
 
 # Rows that fail today, each with the reason; `softarm validate` still reports them as failures
 # (pass false, exit status 1). tests/test_cli.py asserts that exactly these rows fail, so a fix
-# that makes one pass has to remove it here, and a new failure is not absorbed.
-# N = 20 at dt = 0.5 ms and gravity number 1000: lambda ds is about 318 (shear), so only the box
-# scheme applies, and the bending layer at the clamp, L / sqrt(1000) = 6.3 mm, is narrower than
-# one interval (10 mm): the base curvature reaches 1.1 rad per interval, the stretch 1.6, and
-# then elements invert (measured on the air/straight row; N = 200 passes every such row).
-_UNDERRESOLVED = ("box scheme at N = 20, dt = 0.5 ms, gravity number 1000: the clamp's bending "
-                  "layer (6.3 mm) is narrower than an interval (10 mm); the run leaves the "
-                  "physical solution and a step fails (issue 10)")
-KNOWN_FAILURES = {
-    "soft_arm_N40_dt50ms_trapezoidal_gravity1000_water_straight":
-        "undamped box scheme, gravity number 1000 in water: the step at t = 0.95 s does not "
-        "converge, substeps included (passes with the former shear coefficient 4/3; issue 10)",
-    **{f"soft_arm_N20_dt0.5ms_{scheme}_gravity1000_{medium}_{start}": _UNDERRESOLVED
-       for scheme, medium, start in (("bdf2", "water", "bent"), ("trapezoidal", "air", "straight"),
-                                     ("trapezoidal", "air", "bent"), ("trapezoidal", "water", "bent"))},
-}
+# that makes one pass has to remove it here, and a new failure is not absorbed. Empty since the
+# staggered arc-length scheme: the rows at N = 20, dt = 0.5 ms, gravity number 1000 (where the
+# box scheme's period-2 mode grew until a step failed) and N = 40, dt = 50 ms in water pass.
+KNOWN_FAILURES: dict[str, str] = {}
 
 
 def all_cases(quick: bool = False) -> list[dict]:

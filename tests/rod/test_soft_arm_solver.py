@@ -45,7 +45,8 @@ def test_report_says_what_auto_picked():
     assert rep["segments"] == 4 * int(np.ceil(np.ceil(rep["sensitivity_exponent"] / 3.0) / 4))
     coarse = Simulator(validation.soft_arm(20, 1000.0), dt=5e-4, gravity=(0, 0, -9.81))
     coarse.step()
-    assert coarse.last_report["arc_length_scheme"] == "trapezoidal"
+    # lambda ds beyond RK4's reach: every node's unknowns, by the staggered scheme
+    assert coarse.last_report["arc_length_scheme"] == "staggered"
     assert coarse.last_report["segments"] == 20
 
 

@@ -187,11 +187,13 @@ def test_advice_names_the_segments_that_condition_the_step():
 
 
 def test_advice_of_a_failed_box_scheme_step_names_the_scheme_and_the_unresolved_bend():
-    # A known failure of the grid (validation.KNOWN_FAILURES): N = 20 is too coarse for the
-    # clamp's bending layer at gravity number 1000. The advice must not offer more segments
-    # (the box scheme already has one per interval) and must name the unresolved bend.
+    # The box scheme at N = 20 on the softest arm at dt = 0.5 ms (the grid row that failed before
+    # "auto" took the staggered scheme): its period-2 mode grows until a step fails. The advice
+    # must not offer more segments (the box scheme already has one per interval) and must name
+    # the unresolved bend.
     rod = validation.soft_arm(20, 1000.0)
-    sim = Simulator(rod, dt=5e-4, alpha=-0.5, gravity=(0.0, 0.0, -9.81))
+    sim = Simulator(rod, dt=5e-4, alpha=-0.5, solver="collocation_trapezoidal",
+                    gravity=(0.0, 0.0, -9.81))
     with pytest.raises(ConvergenceError) as info:
         sim.run(0.3)
     e = info.value

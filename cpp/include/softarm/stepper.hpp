@@ -65,7 +65,7 @@ class Simulator {
   Vec3 u_t(int j) const { return ws_.slot_rate[j < model_.N() ? 4 * j : 4 * model_.N()].eu; }
 
   double kinetic_energy() const;  // [J], including the tip mass
-  double elastic_energy() const;  // [J]
+  double elastic_energy() const;  // [J] over the nodes (trapezoidal rule), or the midpoints after a staggered solve
 
  private:
   void update_sections();
