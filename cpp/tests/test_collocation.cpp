@@ -103,7 +103,7 @@ TEST(SolverChoice, SegmentsFollowTheSensitivityEstimate) {
 TEST(SolverChoice, AutoReportsWhatItPicked) {
   // Steel at dt = 2 ms (BDF2, exponent 8.7): single shooting. The soft arm at dt = 5 ms,
   // N = 100 (exponent 28, lambda ds 0.5): RK4 segments; at dt = 0.5 ms with N = 20
-  // (lambda ds ~ 17 in shear) the trapezoidal rule over all nodes.
+  // (lambda ds ~ 17 in shear) the staggered scheme over all nodes.
   RodModel steel(steel_rod(40));
   Simulator s(steel, 2e-3, 0.0, make_auto());
   s.workspace().env.gravity = Vec3(-9.81, 0, 0);
@@ -126,7 +126,8 @@ TEST(SolverChoice, AutoReportsWhatItPicked) {
   Simulator c(coarse, 5e-4, 0.0, make_auto());
   c.workspace().env.gravity = Vec3(0, 0, -9.81);
   for (int i = 0; i < 10; ++i) c.step();
-  EXPECT_TRUE(c.last_report().trapezoidal);
+  EXPECT_TRUE(c.last_report().staggered);  // the staggered scheme: no node terms
+  EXPECT_FALSE(c.last_report().trapezoidal);
   EXPECT_EQ(c.last_report().segments, 20);
 }
 
