@@ -27,7 +27,9 @@ void ArcLength::staggered_mid(int i, const State& y, MidPoint& o) const {
   o.u = c.ustar + o.eu;
   o.vt = ws_.c0 * o.ev + h.hv;  // (3.3)
   o.ut = ws_.c0 * o.eu + h.hu;
-  o.half = so3::exp(0.5 * model_.ds() * o.u);  // (3.2) R_s = R u^ over half an interval
+  // (3.2) R_s = R u^ over half an interval; R_i+1 = R_i half^2 (the Cayley map: symmetric,
+  // second order, no trigonometric functions).
+  o.half = so3::cay(0.5 * model_.ds() * o.u);
   o.R.noalias() = Ri * o.half;
   o.ps.noalias() = o.R * o.v;  // (3.2) p_s = R v
   o.n.noalias() = o.R * nl;

@@ -574,8 +574,20 @@ struct CollocationSolver::Impl {
       const int first = i > 0 && lu.reduced() ? 3 : 0;
       for (int c = first; c < nc; ++c) {
         const double inv = 1.0 / perturbed_start(i, c, yp);
-        if (i < N) ode->staggered_mid(i, yp, mp);
-        ode->staggered_node(i, yp, fp, gp);
+        // The midpoint depends on R, n, m only, the cell on R, q, w only.
+        const bool moves_mid = i == 0 || c < 12, moves_cell = i > 0 && (c < 6 || c >= 12);
+        if (i < N) {
+          if (moves_mid)
+            ode->staggered_mid(i, yp, mp);
+          else
+            mp = mid[i];
+        }
+        if (moves_cell) {
+          ode->staggered_node(i, yp, fp, gp);
+        } else {
+          fp = cf[i];
+          gp = cg[i];
+        }
         if (i >= 1) {
           stag_interval(Y[i - 1], yp, mid[i - 1], i < N ? &mp : nullptr, fp, gp, r);
           for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) * inv);

@@ -22,6 +22,13 @@ inline Mat3 orthonormalize(Mat3 R) {  // Bjorck's iteration towards the nearest 
   return R;
 }
 
+// The Cayley map cay(a) = (I - a^/2)^-1 (I + a^/2) = I + 4 / (4 + |a|^2) (a^ + a^ a^ / 2): a
+// rotation without trigonometric functions, second-order accurate as exp(a^).
+inline Mat3 cay(const Vec3& a) {
+  const Mat3 K = hat(a);
+  return Mat3::Identity() + (4.0 / (4.0 + a.squaredNorm())) * (K + 0.5 * K * K);
+}
+
 // Inverse of the Cayley map cay(a) = (I - a^/2)^-1 (I + a^/2): a = 2 vee(E - E^T) / (1 + tr E).
 inline Vec3 cayley_log(const Mat3& E) {
   const Vec3 s(E(2, 1) - E(1, 2), E(0, 2) - E(2, 0), E(1, 0) - E(0, 1));

@@ -64,7 +64,7 @@ class ArcLength {
   // strains and internal wrench at the midpoint of each interval, the kinematics (p, R, q, w)
   // and the momentum balance of a cell of length ds around each node (lumped mass).
   struct MidPoint {
-    Mat3 R, half;        // R_i+1/2 = R_i half, half = exp(ds/2 u^)
+    Mat3 R, half;        // R_i+1/2 = R_i half, half = cay(ds/2 u), R_i+1 = R_i half^2
     Vec3 ev, eu, v, u;   // strains (3.8) and their deviations from v*, u*
     Vec3 vt, ut;         // their time derivatives (3.3)
     Vec3 n, m, ps;       // global internal force and moment, p_s = R v
