@@ -73,7 +73,8 @@ class Simulator:
         with the RK4 stage histories (single shooting, RK4 segments): a spurious mode grows
         after seconds to tens of seconds (docs/cosserat.md). For long undamped runs use
         ``solver="collocation_trapezoidal"`` (the trapezoidal rule in arc length too: energy
-        within 1 % over 60 s, measured), or alpha = -0.45 (mild numerical damping).
+        within 1 % over 60 s, measured) or "collocation_staggered" (what "auto" takes under
+        the trapezoidal rule without node terms), or alpha = -0.45 (mild numerical damping).
     gravity : array (3,)
         Gravitational acceleration g [m/s^2], global frame.
     fluid_density : float
@@ -88,9 +89,14 @@ class Simulator:
         solver_choice.hpp): single shooting where lambda L <= 12, else ceil(lambda L / 3)
         shooting segments rounded up to a multiple of 4 (the SIMD lanes that integrate them
         side by side), down to one interval per segment (collocation over all nodes), with
-        more segments after a failure. "shooting" (the dissertation's single shooting only),
-        "multiple_shooting" (banded LU, ``segments`` fixed) or "collocation" (``segments``
-        fixed, default N). ``last_report`` says what was used.
+        more segments after a failure; over all nodes where one RK4 interval is too long or the
+        trapezoidal rule runs in time, the staggered scheme in arc length (the box scheme
+        with attached node terms). "shooting" (the dissertation's single shooting only),
+        "multiple_shooting" (banded LU, ``segments`` fixed), "collocation" (``segments``
+        fixed, default N), "collocation_trapezoidal" (the box scheme: the trapezoidal rule in
+        arc length) or "collocation_staggered" (strains and wrenches at the interval
+        midpoints, a momentum balance per node cell; no node terms). ``last_report`` says
+        what was used ("arc_length_scheme": "rk4", "trapezoidal" or "staggered").
     segments : int
         Segments for "multiple_shooting" (0: about 5 intervals each, 2..8) or "collocation"
         (0: N, one RK4 interval per segment).

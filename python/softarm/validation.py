@@ -546,7 +546,7 @@ def soft_arm_run(N: int, dt: float, scheme: str, gravity_number: float, in_water
             "tip_distance_over_L": float(np.linalg.norm(tip) / SOFT_ARM_LENGTH), "error": error}
 
 
-def soft_arm_grid(Ns=(20, 200), dts=(5e-4, 5e-3, 5e-2), schemes=tuple(SOFT_ARM_SCHEMES),
+def soft_arm_grid(Ns=(20, 60, 200), dts=(5e-4, 5e-3, 5e-2), schemes=tuple(SOFT_ARM_SCHEMES),
                   gravity_numbers=(0.1, 10.0, 1000.0), media=(False, True),
                   starts=("straight", "bent"), duration: float = 0.3, progress=None) -> list[dict]:
     """Every combination of the axes; each run lasts max(duration, 20 dt) [s]."""

@@ -78,7 +78,8 @@ def test_softest_arm_runs_where_the_box_scheme_fails():
     # The box scheme's period-2 mode grows until a step fails (at t = 0.04 s here); the
     # staggered scheme runs, and at N = 20 its tip is where the converged answer is: that of the
     # staggered scheme at N = 100 and, independently, of the box scheme at N = 150 (which
-    # resolves the fall), measured 3.8 and 4.3 mm away after the 0.3 s fall.
+    # resolves the fall), measured 3.0 and 3.2 mm away after the 0.3 s fall (those two 0.3 mm
+    # apart).
     with pytest.raises(ConvergenceError):
         _softest_bent_arm(20, "collocation_trapezoidal")
     coarse = _softest_bent_arm(20, "auto")
