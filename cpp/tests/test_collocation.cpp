@@ -204,37 +204,13 @@ TEST(Collocation, RefreshesTheJacobianWhenThatIsCheaper) {
   EXPECT_LT(refreshes / 100.0, 1.5);
 }
 
-TEST(Collocation, TrapezoidalInBothKeepsTheEnergyOfAReleasedCantilever) {
-  // The box scheme: the released steel cantilever at N = 40, dt = 1 ms, where the RK4 stage-slot
-  // scheme's spurious modes grow under the trapezoidal rule (docs/cosserat.md).
+// The steel cantilever at N = 40 bent by a tip load and released, 1.5 s at dt = 1 ms under the
+// trapezoidal rule with collocation in the given arc-length scheme: the spread of its energy
+// over the run, relative to its largest value (and no allocation in a step).
+static double released_cantilever_energy_spread(ArcLengthScheme scheme) {
   RodModel model(steel_rod(40));
   CollocationOptions o;
-  o.scheme = ArcLengthScheme::Trapezoidal;
-  Simulator sim(model, 1e-3, -0.5, std::make_unique<CollocationSolver>(o));
-  const double EI = 200e9 * M_PI * 1e-12 / 4;
-  sim.workspace().tip.force = Vec3(0.1 * EI / 0.25, 0, 0);
-  sim.solve_static();
-  sim.workspace().tip.force.setZero();
-  double e_min = INFINITY, e_max = 0;
-  sim.step();
-  const long before = allocations_so_far();
-  for (int i = 0; i < 1500; ++i) {
-    sim.step();
-    const double e = sim.kinetic_energy() + sim.elastic_energy();
-    e_min = std::min(e_min, e);
-    e_max = std::max(e_max, e);
-  }
-  EXPECT_EQ(allocations_so_far() - before, 0);
-  EXPECT_LT((e_max - e_min) / e_max, 2e-3);
-}
-
-TEST(Collocation, StaggeredInArcLengthKeepsTheEnergyOfAReleasedCantilever) {
-  // The staggered scheme under the trapezoidal rule in time, as the box scheme above: its
-  // energy (elastic at the midpoints, kinetic lumped at the nodes) is conserved in the linear
-  // limit, so the drift is set by the nonlinearity and Newton's tolerance (measured 1e-5).
-  RodModel model(steel_rod(40));
-  CollocationOptions o;
-  o.scheme = ArcLengthScheme::Staggered;
+  o.scheme = scheme;
   Simulator sim(model, 1e-3, -0.5, std::make_unique<CollocationSolver>(o));
   const double EI = 200e9 * M_PI * 1e-12 / 4;
   sim.workspace().tip.force = Vec3(0.1 * EI / 0.25, 0, 0);
@@ -245,13 +221,27 @@ TEST(Collocation, StaggeredInArcLengthKeepsTheEnergyOfAReleasedCantilever) {
   double e_min = INFINITY, e_max = 0;
   for (int i = 0; i < 1500; ++i) {
     const SolveReport r = sim.step();
-    ASSERT_TRUE(r.staggered);
+    EXPECT_EQ(r.staggered, scheme == ArcLengthScheme::Staggered);
+    EXPECT_EQ(r.trapezoidal, scheme == ArcLengthScheme::Trapezoidal);
     const double e = sim.kinetic_energy() + sim.elastic_energy();
     e_min = std::min(e_min, e);
     e_max = std::max(e_max, e);
   }
   EXPECT_EQ(allocations_so_far() - before, 0);
-  EXPECT_LT((e_max - e_min) / e_max, 2e-4);
+  return (e_max - e_min) / e_max;
+}
+
+TEST(Collocation, TrapezoidalInBothKeepsTheEnergyOfAReleasedCantilever) {
+  // The box scheme, where the RK4 stage-slot scheme's spurious modes grow under the trapezoidal
+  // rule (docs/cosserat.md).
+  EXPECT_LT(released_cantilever_energy_spread(ArcLengthScheme::Trapezoidal), 2e-3);
+}
+
+TEST(Collocation, StaggeredInArcLengthKeepsTheEnergyOfAReleasedCantilever) {
+  // The staggered scheme: its energy (elastic at the midpoints, kinetic lumped at the nodes) is
+  // conserved in the linear limit, so the drift is set by the nonlinearity and Newton's
+  // tolerance.
+  EXPECT_LT(released_cantilever_energy_spread(ArcLengthScheme::Staggered), 2e-4);
 }
 
 TEST(Collocation, DifferenceJacobianGivesNewtonsQuadraticRate) {
