@@ -19,8 +19,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 import softarm
 from softarm.hardware.faults import Fault
 from softarm.hardware.runtime.rig_arm import RigArm

@@ -13,7 +13,6 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-
 import softarm
 from softarm.actuators import PneumaticChambers
 from softarm.plant import ActuatorStates, Environment, SimulatedArm, TipPoses

@@ -66,8 +66,8 @@ SolveReport AutoSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bo
     return t;
   };
   // The trapezoidal rule in time (d1 = -1) maps the RK4 stage-slot scheme's spurious real
-  // eigenvalues just outside the unit circle; with the trapezoidal rule in arc length too (the
-  // box scheme) there are none (docs/cosserat.md).
+  // eigenvalues just outside the unit circle; collocation over all nodes (the staggered scheme,
+  // the box scheme with node terms) has none (docs/cosserat.md).
   const bool trapezoidal_in_time = ws.d1 == -1.0;
   if (trapezoidal_run_ || trapezoidal_in_time || est.per_interval > kTrapezoidalPerInterval)
     return trapezoidal(SolveReport{});

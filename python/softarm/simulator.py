@@ -71,10 +71,11 @@ class Simulator:
         BDF-alpha parameter in [-0.5, 0]: 0 is the dissertation's BDF2 (3.3), -0.5 the
         (energy-conserving) trapezoidal rule. The trapezoidal rule is only marginally stable
         with the RK4 stage histories (single shooting, RK4 segments): a spurious mode grows
-        after seconds to tens of seconds (docs/cosserat.md). For long undamped runs use
-        ``solver="collocation_trapezoidal"`` (the trapezoidal rule in arc length too: energy
-        within 1 % over 60 s, measured) or "collocation_staggered" (what "auto" takes under
-        the trapezoidal rule without node terms), or alpha = -0.45 (mild numerical damping).
+        after seconds to tens of seconds (docs/cosserat.md). "auto" therefore runs the
+        trapezoidal rule with collocation over all nodes: the staggered scheme (energy within
+        1 % over 60 s, and bounded over 120 s, measured), or the box scheme
+        (``solver="collocation_trapezoidal"``) when node terms are attached (within 1 % over
+        60 s; on the soft arm a step failed at 94 s). alpha = -0.45 damps mildly instead.
     gravity : array (3,)
         Gravitational acceleration g [m/s^2], global frame.
     fluid_density : float

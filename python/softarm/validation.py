@@ -575,7 +575,8 @@ def soft_arm_grid_records(quick: bool = False) -> list[dict]:
     return rows
 
 
-def undamped_energy_drift(case: str, duration: float, progress=None) -> dict:
+def undamped_energy_drift(case: str, duration: float, progress=None,
+                          solver: str = "collocation_staggered") -> dict:
     """Energy of an undamped release under the trapezoidal rule (alpha = -0.5) over `duration` s.
 
     case "steel": the steel cantilever (N 40, dt 2 ms) bent by a tip load P = 0.1 E I / L^2;
@@ -583,10 +584,14 @@ def undamped_energy_drift(case: str, duration: float, progress=None) -> dict:
     quarter circle by a tip moment. The load is released by a cosine ramp (10 ms for steel,
     0.2 s for the soft arm, whose first period is 4.7 s), as in energy_history, so that the
     release does not excite the modes the grid cannot resolve; E = kinetic + elastic is then
-    compared with its value at the end of the ramp. Collocation with the trapezoidal rule in
-    arc length (solver="collocation_trapezoidal": the box scheme, no growing spurious modes).
-    Returns max |E(t) - E(t_ramp)| / E(t_ramp).
+    compared with its value at the end of the ramp. `solver`: "collocation_staggered" (what
+    "auto" takes under the trapezoidal rule without node terms) or "collocation_trapezoidal"
+    (the box scheme); both are collocation over all nodes, with no linear spurious modes that
+    grow (docs/cosserat.md). Returns max |E(t) - E(t_ramp)| / E(t_ramp).
     """
+    if solver not in ("collocation_staggered", "collocation_trapezoidal"):
+        raise ValueError("solver must be 'collocation_staggered' or 'collocation_trapezoidal', "
+                         f"got {solver!r}")
     from softarm import presets
     if case == "steel":
         rod, dt, ramp = presets.steel_cantilever(N=40), 2e-3, 0.01
@@ -598,7 +603,7 @@ def undamped_energy_drift(case: str, duration: float, progress=None) -> dict:
         name, load = "tip_moment", np.array([0.0, -0.5 * np.pi * EI / SOFT_ARM_LENGTH, 0.0])
     else:
         raise ValueError(f"case must be 'steel' or 'soft_arm', got {case!r}")
-    sim = Simulator(rod, dt=dt, alpha=-0.5, solver="collocation_trapezoidal")
+    sim = Simulator(rod, dt=dt, alpha=-0.5, solver=solver)
     setattr(sim, name, load)
     sim.solve_static(4)
     n = int(round(duration / dt))
@@ -616,17 +621,19 @@ def undamped_energy_drift(case: str, duration: float, progress=None) -> dict:
             drift = max(drift, abs(e - e_ref) / e_ref)
         if progress and (i + 1) % 1000 == 0:
             progress(i + 1, n)
-    return {"case": case, "duration_s": duration, "dt": dt, "N": rod.N,
+    return {"case": case, "solver": solver, "duration_s": duration, "dt": dt, "N": rod.N,
             "energy_drift": drift, "mean_iterations": iters / max(n, 1)}
 
 
 def soft_arm_energy_records(duration: float = 60.0) -> list[dict]:
-    """validate rows: the 60 s undamped energy runs of issue 10 item 5 (bound: 1 %)."""
+    """validate rows: the 60 s undamped energy runs of issue 10 item 5 (bound: 1 %), with the
+    staggered and the box scheme in arc length (the trapezoidal rule in time)."""
     rows = []
-    for case in ("steel", "soft_arm"):
-        r = undamped_energy_drift(case, duration)
-        rec = Row(f"soft_arm_energy_{case}_trapezoidal_{duration:g}s: max |dE|/E0 (bound)",
-                  0.01, r["energy_drift"], 0.0, below=True).record()
-        rec.update({k: v for k, v in r.items() if k != "case"})
-        rows.append(rec)
+    for scheme, solver in (("staggered", "collocation_staggered"), ("box", "collocation_trapezoidal")):
+        for case in ("steel", "soft_arm"):
+            r = undamped_energy_drift(case, duration, solver=solver)
+            rec = Row(f"soft_arm_energy_{case}_trapezoidal_{scheme}_{duration:g}s: max |dE|/E0 (bound)",
+                      0.01, r["energy_drift"], 0.0, below=True).record()
+            rec.update({k: v for k, v in r.items() if k != "case"})
+            rows.append(rec)
     return rows

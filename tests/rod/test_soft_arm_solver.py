@@ -91,7 +91,14 @@ def test_max_substeps_is_validated():
         Simulator(presets.steel_cantilever(N=10), dt=1e-3, max_substeps=0)
 
 
-def test_box_scheme_keeps_the_energy_of_the_soft_arm():
-    # Short version of the 60 s validate rows (trapezoidal rule in time and arc length).
-    r = validation.undamped_energy_drift("soft_arm", 3.0)
+@pytest.mark.parametrize("solver", ["collocation_staggered", "collocation_trapezoidal"])
+def test_collocation_schemes_keep_the_energy_of_the_soft_arm(solver):
+    # Short version of the 60 s validate rows (trapezoidal rule in time).
+    r = validation.undamped_energy_drift("soft_arm", 3.0, solver=solver)
+    assert r["solver"] == solver
     assert r["energy_drift"] < 0.01
+
+
+def test_energy_drift_names_the_solvers_it_takes():
+    with pytest.raises(ValueError, match="collocation_staggered"):
+        validation.undamped_energy_drift("soft_arm", 1.0, solver="shooting")
