@@ -10,8 +10,9 @@ integrations and lane passes (4 guesses integrated side by side) per step.
 
 Soft arm (issue 10, case "soft_arm"): the arm of softarm.validation.soft_arm (L 0.2 m, r 1 cm,
 rho 1100, E 11.5 kPa: gravity number 300), clamped horizontally and released under gravity,
-undamped and with a damping time of 0.01 s, N = 100 at dt = 5 ms (and N = 40, 200), with
-solver="auto" (what it picked is in the record). Steps are timed after the first 0.25 s
+undamped and with a damping time of 0.01 s, N = 100 at dt = 5 ms (and N = 40, 200) with BDF2;
+N = 100 at dt = 1 ms, and at 5 ms with the trapezoidal rule (alpha -0.5); solver="auto" (what it
+picked is in the record). Steps are timed after the first 0.25 s
 of the fall (50 steps), over the next `--soft-steps` steps.
 
     python bench/bench_rod.py [--steps 2000] [--soft-steps 300] [--only steel|soft]
@@ -63,10 +64,14 @@ def time_steps(sim: Simulator, steps: int, warmup: int = 50) -> dict:
 def soft_arm_records(steps: int) -> list[dict]:
     from softarm.validation import soft_arm
     records = []
-    for N, dt in ((100, 5e-3), (40, 5e-3), (200, 5e-3)):
+    # BDF2 (alpha 0) at the issue's dt of 5 ms; then dt 1 ms and the trapezoidal rule at 5 ms,
+    # where auto goes over all nodes with the staggered scheme.
+    for N, dt, alpha in ((100, 5e-3, 0.0), (40, 5e-3, 0.0), (200, 5e-3, 0.0), (100, 1e-3, 0.0),
+                         (100, 5e-3, -0.5)):
         for tau in (0.0, 0.01):
-            sim = Simulator(soft_arm(N, 300.0, tau=tau), dt=dt, gravity=(0.0, 0.0, -9.81))
-            rec = {"case": "soft_arm", "N": N, "dt": dt, "damping_time_s": tau, "gravity_number": 300.0}
+            sim = Simulator(soft_arm(N, 300.0, tau=tau), dt=dt, alpha=alpha, gravity=(0.0, 0.0, -9.81))
+            rec = {"case": "soft_arm", "N": N, "dt": dt, "alpha": alpha, "damping_time_s": tau,
+                   "gravity_number": 300.0}
             rec.update(time_steps(sim, steps))
             rep = sim.last_report
             rec.update({"solver": rep["solver"], "segments": rep["segments"],

@@ -52,6 +52,22 @@ void ArcLength::staggered_node(int j, const State& y, Vec3& F, Vec3& G) const {
   G.noalias() = R * (w.cross(jw) + c.rho_j.cwiseProduct(wt)) - lam * c.l_body;
 }
 
+void ArcLength::staggered_node_jacobian(int j, const State& y, Mat3& Fq, Mat3& Fw, Mat3& Gw) const {
+  const PointCache& c = ws_.cache[2 * j];
+  const Eigen::Map<const Mat3> R(y.data() + 3);
+  const Eigen::Map<const Vec3> q(y.data() + 18), w(y.data() + 21);
+  const double c0 = ws_.c0;
+  // d/dq of rho A (w^ q + c0 q), and of the drag's R D (q |q|) (componentwise |q|): D diag(2 |q|).
+  Mat3 dq = c.rho_a * (hat(w) + c0 * Mat3::Identity());
+  if (c0 != 0.0 && ws_.has_drag) dq.noalias() += ws_.env.drag * (2.0 * q.cwiseAbs()).asDiagonal();
+  Fq.noalias() = R * dq;
+  Fw.noalias() = -c.rho_a * R * hat(q);  // w^ q = -q^ w
+  // d/dw of w^ J w + c0 J w: w^ J - (J w)^ + c0 J.
+  const Vec3 jw = c.rho_j.cwiseProduct(w);
+  const Mat3 J = c.rho_j.asDiagonal();
+  Gw.noalias() = R * (hat(w) * J - hat(jw) + c0 * J);
+}
+
 void ArcLength::record_staggered_node(int j, const State& y, const Vec3& n, const Vec3& m) {
   const int slot = ws_.node_slot(j);
   const PointCache& c = ws_.cache[2 * j];

@@ -256,12 +256,13 @@ struct CollocationSolver::Impl {
       for (int k = 0; k < 3; ++k) sc[3 * i + k] = g[i], isc[3 * i + k] = 1.0 / g[i];
   }
 
-  // y (+) scaled step d: p, n, m, q, w additive, R right-multiplied by exp(theta).
+  // y (+) scaled step d: p, n, m, q, w additive, R right-multiplied by cay(theta) (agrees
+  // with exp(theta) to first order, as a retraction must, without trigonometric functions).
   void retract(const State& y, const double* d, State& out) const {
     out = y;
     for (int k = 0; k < 3; ++k) out[k] += sc[k] * d[k];
     const Eigen::Map<const Mat3> R(y.data() + 3);
-    Eigen::Map<Mat3>(out.data() + 3) = R * so3::exp(Vec3(d[3], d[4], d[5]));
+    Eigen::Map<Mat3>(out.data() + 3).noalias() = R * so3::cay(Vec3(d[3], d[4], d[5]));
     for (int k = 0; k < 12; ++k) out[12 + k] += sc[6 + k] * d[6 + k];
   }
 
@@ -569,11 +570,30 @@ struct CollocationSolver::Impl {
     State yp;
     ArcLength::MidPoint mp;
     Vec3 fp, gp;
+    const double ds = ode->model().ds();
     for (int i = 0; i <= N; ++i) {
       const int nc = i == 0 ? 6 : kZ;
       const int first = i > 0 && lu.reduced() ? 3 : 0;
+      const bool inner = i > 0 && i < N;
+      if (inner) stag_qw_columns(i);
       for (int c = first; c < nc; ++c) {
+        if (inner && c >= 12) break;  // q, w: stag_qw_columns
         const double inv = 1.0 / perturbed_start(i, c, yp);
+        if (inner && c >= 6) {
+          // n, m of midpoint i: interval i as below; interval i - 1 sees them only in its
+          // cell balance, through that midpoint's n, m and lever ps x n.
+          ode->staggered_mid(i, yp, mp);
+          const ArcLength::MidPoint& m0 = mid[i];
+          const Vec3 dn = mp.n - m0.n;
+          const Vec3 dm = mp.m - m0.m + 0.5 * ds * (mp.ps.cross(mp.n) - m0.ps.cross(m0.n));
+          for (int k = 0; k < kZ; ++k) {
+            const double v = k >= 6 && k < 9 ? dn[k - 6] * isc[k] : k >= 9 && k < 12 ? dm[k - 9] * isc[k] : 0.0;
+            lu.B(i - 1, k, c, v * inv);
+          }
+          stag_interval(yp, Y[i + 1], mp, i + 1 < N ? &mid[i + 1] : nullptr, cf[i + 1], cg[i + 1], r);
+          for (int k = 0; k < kZ; ++k) lu.A(i, k, c, (r[k] - Rv[kZ * i + k]) * inv);
+          continue;
+        }
         // The midpoint depends on R, n, m only, the cell on R, q, w only.
         const bool moves_mid = i == 0 || c < 12, moves_cell = i > 0 && (c < 6 || c >= 12);
         if (i < N) {
@@ -605,6 +625,37 @@ struct CollocationSolver::Impl {
     refresh_lane_steps = 0;
     jac_valid = lu.factor();
     return jac_valid;
+  }
+
+  // The q, w columns of inner node i (0 < i < N) of the staggered Jacobian, analytic: they
+  // enter the kinematic rows rq, rw of intervals i - 1 and i linearly (the midpoint means qm,
+  // wm), and interval i - 1's cell balance through cell i's F(q, w), G(w) (staggered_node_
+  // jacobian); the midpoints do not depend on them.
+  void stag_qw_columns(int i) {
+    const double ds = ode->model().ds(), h = 0.5 * ds;
+    Mat3 Fq, Fw, Gw;
+    ode->staggered_node_jacobian(i, Y[i], Fq, Fw, Gw);
+    const ArcLength::MidPoint &a = mid[i - 1], &b = mid[i];
+    const Mat3 I = Mat3::Identity();
+    // d(rq, rw)/d(q, w) of the node as interval i's start (b) and interval i - 1's end (a).
+    const Mat3 Kb = -I + h * hat(b.u), Vb = h * hat(b.v), Ka = I + h * hat(a.u), Va = h * hat(a.v);
+    for (int c = 12; c < kZ; ++c) {
+      const int ax = (c - 12) % 3;
+      const bool w = c >= 15;
+      double ra[kZ] = {0}, rb[kZ] = {0};  // raw entries of B(i - 1) and A(i)
+      for (int k = 0; k < 3; ++k) {
+        ra[6 + k] = -ds * (w ? Fw(k, ax) : Fq(k, ax));
+        ra[9 + k] = w ? -ds * Gw(k, ax) : 0.0;
+        ra[12 + k] = w ? Va(k, ax) : Ka(k, ax);
+        ra[15 + k] = w ? Ka(k, ax) : 0.0;
+        rb[12 + k] = w ? Vb(k, ax) : Kb(k, ax);
+        rb[15 + k] = w ? Kb(k, ax) : 0.0;
+      }
+      for (int k = 0; k < kZ; ++k) {
+        lu.B(i - 1, k, c, ra[k] * isc[k] * sc[c]);
+        lu.A(i, k, c, rb[k] * isc[k] * sc[c]);
+      }
+    }
   }
 
   // Trial point U + lam dz into (xt, Yt).

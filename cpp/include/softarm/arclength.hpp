@@ -75,6 +75,9 @@ class ArcLength {
   // The cell of node j (the tip's for j = N): n_s = F and m_s = G - p_s^ n of (3.1), (3.3),
   // (3.22) from y's R, q, w (per unit length).
   void staggered_node(int j, const State& y, Vec3& F, Vec3& G) const;
+  // Derivatives of that cell's F and G with respect to its q and w (local frames): Fq, Fw,
+  // Gw (G does not depend on q). For the analytic columns of the staggered Jacobian.
+  void staggered_node_jacobian(int j, const State& y, Mat3& Fq, Mat3& Fw, Mat3& Gw) const;
   // Records node j's outputs (p, R, q, w of y; the node's internal force n and moment m, both
   // global; v, u from (3.8)) and its slots, or the midpoint values of interval i with the
   // interval's mean q, w (local frames) in its two stage slots.
