@@ -254,21 +254,24 @@ TEST(Collocation, DifferenceJacobianGivesNewtonsQuadraticRate) {
   // midpoint and cell columns), undamped, N = 40, dt = 5 ms.
   // The RK4 columns also with steps of two and three intervals (jacobian_stride 2 and 3, here
   // lambda stride ds about 1 and 1.5): Newton then converges linearly at a rate of about the
-  // Jacobian's error (1 %, 6 %).
-  for (const int variant : {0, 1, 2, 3, 4}) {
+  // Jacobian's error (1 %, 6 %). Variant 5: the staggered scheme with a strong square-law
+  // drag (C = 30 kg/m^2, about 1000 x the hydrogel arm's), so that the drag term of its analytic
+  // velocity columns matters to Newton's rate (without it: 10 iterations).
+  for (const int variant : {0, 1, 2, 3, 4, 5}) {
     RodSpec spec = soft_arm(40);
     spec.E *= 10;  // gravity number 100: the fall stays resolved at N = 40
     spec.G = spec.E / 3;
     RodModel model(spec);
     CollocationOptions o;
-    o.scheme = variant == 2 ? ArcLengthScheme::Trapezoidal : variant == 4 ? ArcLengthScheme::Staggered : ArcLengthScheme::RK4;
+    o.scheme = variant == 2 ? ArcLengthScheme::Trapezoidal : variant >= 4 ? ArcLengthScheme::Staggered : ArcLengthScheme::RK4;
     o.jacobian_stride = variant == 1 ? 2 : variant == 3 ? 3 : 1;
     o.refresh_ratio = 0.0;
     Simulator sim(model, 5e-3, 0.0, std::make_unique<CollocationSolver>(o));
     sim.workspace().env.gravity = Vec3(0, 0, -9.81);
+    if (variant == 5) sim.workspace().env.drag = 30.0 * Mat3::Identity();
     int worst = 0;
     for (int i = 0; i < 40; ++i) worst = std::max(worst, sim.step().iterations);
-    EXPECT_LE(worst, 4) << (variant == 0 ? "RK4" : variant == 2 ? "trapezoidal" : variant == 4 ? "staggered" : "RK4, stride 2 or 3: ")
+    EXPECT_LE(worst, 4) << (variant == 0 ? "RK4" : variant == 2 ? "trapezoidal" : variant == 4 ? "staggered" : variant == 5 ? "staggered, drag" : "RK4, stride 2 or 3: ")
                         << o.jacobian_stride;
   }
   EXPECT_THROW(CollocationSolver(CollocationOptions{ArcLengthScheme::RK4, 0, 1e-7, 60, 0.25, 4}), InvalidArgument);
