@@ -322,7 +322,8 @@ struct CollocationSolver::Impl {
     m0 = a.m + hh * a.ps.cross(a.n) - hh * cg[0];
   }
 
-  // The staggered scheme's residuals at (xs, Ys), with the node outputs and slots recorded.
+  // The staggered scheme's residuals at (xs, Ys); mid, cf, cg keep that point's midpoints and
+  // cells for stag_record.
   bool stag_residual(const Eigen::Matrix<double, 6, 1>& xs, std::vector<State>& Ys, Eigen::VectorXd& r) {
     ode->base_state(xs.data(), Ys[0]);  // n, m: the first midpoint's, in its material frame
     for (int i = 0; i < N; ++i) ode->staggered_mid(i, Ys[i], mid[i]);
@@ -331,18 +332,22 @@ struct CollocationSolver::Impl {
       stag_interval(Ys[i], Ys[i + 1], mid[i], i + 1 < N ? &mid[i + 1] : nullptr, cf[i + 1], cg[i + 1], r.data() + kZ * i);
     intervals += N / 4 + 1;  // about as many evaluations as the trapezoidal rule's
     const bool ok = ode->tip_residual(Ys[N], r.data() + kZ * N);
-    // Outputs: a node's wrench is the mean of its two faces' (the base's and the tip's from
-    // their half cells).
+    return ok && r.allFinite();
+  }
+
+  // The node outputs and slots of the iterate (Y; mid, cf, cg as its last residual left them),
+  // recorded once per solve rather than at every trial point. A node's wrench is the mean of
+  // its two faces' (the base's and the tip's from their half cells).
+  void stag_record() {
     Vec3 n0, m0;
     stag_base(n0, m0);
-    ode->record_staggered_node(0, Ys[0], n0, m0);
+    ode->record_staggered_node(0, Y[0], n0, m0);
     for (int j = 1; j < N; ++j)
-      ode->record_staggered_node(j, Ys[j], 0.5 * (mid[j - 1].n + mid[j].n), 0.5 * (mid[j - 1].m + mid[j].m));
-    ode->record_staggered_node(N, Ys[N], Ys[N].segment<3>(12), Ys[N].segment<3>(15));
+      ode->record_staggered_node(j, Y[j], 0.5 * (mid[j - 1].n + mid[j].n), 0.5 * (mid[j - 1].m + mid[j].m));
+    ode->record_staggered_node(N, Y[N], Y[N].segment<3>(12), Y[N].segment<3>(15));
     for (int i = 0; i < N; ++i)
-      ode->record_staggered_mid(i, mid[i], 0.5 * (Ys[i].segment<3>(18) + Ys[i + 1].segment<3>(18)),
-                                0.5 * (Ys[i].segment<3>(21) + Ys[i + 1].segment<3>(21)));
-    return ok && r.allFinite();
+      ode->record_staggered_mid(i, mid[i], 0.5 * (Y[i].segment<3>(18) + Y[i + 1].segment<3>(18)),
+                                0.5 * (Y[i].segment<3>(21) + Y[i + 1].segment<3>(21)));
   }
 
   // A node's unknowns in the staggered scheme from committed node states s and the committed
@@ -896,6 +901,7 @@ SolveReport CollocationSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>
     iters += more;
   }
   if (s.record_pending) ode.record_segment_sweep();  // the returned point's recordings
+  if (s.stag) s.stag_record();
   xg = s.x;
   if (s.stag) {  // the callers' base unknowns: the base reaction (3.6)
     Vec3 n0, m0;
