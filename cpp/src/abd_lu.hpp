@@ -43,6 +43,20 @@ inline double dot(const double* a, const double* b, int n) {
   for (; c < n; ++c) v += a[c] * b[c];
   return v;
 }
+// z[0 .. 4G) -= sum_c zn[c] u[c BP .. c BP + 4G): G independent accumulators, so that the
+// multiply-adds of one column do not wait for each other (one chain per row group left each
+// waiting on the last: the block solve's hottest loop in the staggered scheme).
+template <int G>
+inline void couple(double* __restrict z, const double* __restrict zn, const double* __restrict u, int b, int BP) {
+  V4 acc[G];
+  for (int g = 0; g < G; ++g) acc[g] = load(z + 4 * g);
+  for (int c = 0; c < b; ++c, u += BP) {
+    const double zc = zn[c];
+    const V4 vc = {zc, zc, zc, zc};
+    for (int g = 0; g < G; ++g) acc[g] -= vc * load(u + 4 * g);
+  }
+  for (int g = 0; g < G; ++g) store(z + 4 * g, acc[g]);
+}
 }  // namespace abd_detail
 
 // Padding: every block of columns starts at a multiple of 4 (zero columns between), and the
@@ -219,19 +233,17 @@ class AbdLu {
     for (int j = N_; j >= 0; --j) {
       const int ce = elim(j);
       double* z = zblock(j);
-      if (j < N_) {  // z_j -= U_j,j+1 z_j+1 by columns: independent V4 chains
+      if (j < N_) {  // z_j -= U_j,j+1 z_j+1 by columns, every row group's V4 chain at once
         const double* zn = zblock(j + 1);
-        using abd_detail::V4;
         const double* u = ccol(j, 0);
-        for (int r = 0; r < ce; r += 4) {
-          V4 acc = abd_detail::load(z + r);
-          const double* ur = u + r;
-          for (int c = 0; c < b_; ++c, ur += BP_) {
-            const double zc = zn[c];
-            const V4 vc = {zc, zc, zc, zc};
-            acc -= vc * abd_detail::load(ur);
-          }
-          abd_detail::store(z + r, acc);
+        switch ((ce + 3) / 4) {
+          case 1: abd_detail::couple<1>(z, zn, u, b_, BP_); break;
+          case 2: abd_detail::couple<2>(z, zn, u, b_, BP_); break;
+          case 3: abd_detail::couple<3>(z, zn, u, b_, BP_); break;
+          case 4: abd_detail::couple<4>(z, zn, u, b_, BP_); break;
+          case 5: abd_detail::couple<5>(z, zn, u, b_, BP_); break;
+          default:  // wider blocks than the solvers use: groups of 4 rows one after another
+            for (int r = 0; r < ce; r += 4) abd_detail::couple<1>(z + r, zn, u + r, b_, BP_);
         }
       }
       // The triangle by panels of 4 columns from the last: the panel in scalars, then one
