@@ -12,7 +12,7 @@ ArcLength::ArcLength(const RodModel& model, Workspace& ws) : model_(model), ws_(
   m_c_ = ei / L;
 }
 
-void ArcLength::rhs(int slot, const State& y, State& dy, int record_node) {
+void ArcLength::rhs(int slot, const State& y, State& dy, int record_node, int interval) {
   const int k = Workspace::point_of_slot(slot);
   const PointCache& c = ws_.cache[k];
   const SlotHistory& h = ws_.hist[slot];
@@ -56,7 +56,7 @@ void ArcLength::rhs(int slot, const State& y, State& dy, int record_node) {
   if (!terms.empty()) {
     const Mat3 Rm = R;
     const Vec3 pm = p, qv = q, wv = w;
-    const PointKinematics pk{k, 0.5 * k * model_.ds(), ws_.t, &Rm, &pm, v, u, qv, wv, vt, ut, qt, wt};
+    const PointKinematics pk{k, 0.5 * k * model_.ds(), ws_.t, &Rm, &pm, v, u, qv, wv, vt, ut, qt, wt, interval};
     Vec3 ns, ms;
     if (terms.size() == 1 && terms[0]->wrench_derivative(pk, record_node, ns, ms)) {
       wrench_set = true;

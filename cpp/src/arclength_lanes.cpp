@@ -96,18 +96,19 @@ struct LaneIntegrator {
   ArcLength& a;
   int lanes;
 
-  __attribute__((flatten)) void rhs(int slot, const Pack* y, Pack* dy, int record_node) {
+  __attribute__((flatten)) void rhs(int slot, const Pack* y, Pack* dy, int record_node, int interval = -1) {
     Workspace& ws = a.ws_;
     const bool act = ws.actuators.active;
     const SameSlot sd{ws.cache[Workspace::point_of_slot(slot)], ws.hist[slot],
                       act ? &ws.actuators.n_local[slot] : nullptr, act ? &ws.actuators.m_local[slot] : nullptr,
                       Workspace::point_of_slot(slot)};
-    rhs_t(sd, y, dy, record_node);
+    rhs_t(sd, y, dy, record_node, interval);
   }
 
   // (3.1)-(3.4), (3.8) for every lane, with the slot constants of `sd`.
   template <class Slots>
-  __attribute__((always_inline)) inline void rhs_t(const Slots& sd, const Pack* y, Pack* dy, int record_node) {
+  __attribute__((always_inline)) inline void rhs_t(const Slots& sd, const Pack* y, Pack* dy, int record_node,
+                                                  int interval = -1) {
     Workspace& ws = a.ws_;
     const M3 R{load3(y + 3), load3(y + 6), load3(y + 9)};
     const P3 n = load3(y + 12), m = load3(y + 15), q = load3(y + 18), w = load3(y + 21);
@@ -160,7 +161,7 @@ struct LaneIntegrator {
           const Vec3 pi = lane(load3(y), i);
           const Vec3 vi = lane(v, i), ui = lane(u, i), qi = lane(q, i), wi = lane(w, i);
           const Vec3 vti = lane(vt, i), uti = lane(ut, i), qti = lane(qt, i), wti = lane(wt, i);
-          const PointKinematics pk{k, 0.5 * k * a.model_.ds(), ws.t, &Ri, &pi, vi, ui, qi, wi, vti, uti, qti, wti};
+          const PointKinematics pk{k, 0.5 * k * a.model_.ds(), ws.t, &Ri, &pi, vi, ui, qi, wi, vti, uti, qti, wti, interval};
           Vec3 nsi, msi;
           if (a.terms.size() == 1 && a.terms[0]->wrench_derivative(pk, record_node, nsi, msi)) {
             set_lane(ns, i, nsi);
@@ -319,14 +320,14 @@ bool ArcLength::integrate_lanes(int j0, int j1, State* y, int lanes, int stride)
   return ok;
 }
 
-void ArcLength::node_rate_lanes(int j, const State* y, State* dy, int lanes) {
+void ArcLength::node_rate_lanes(int j, const State* y, State* dy, int lanes, int interval) {
   if (lanes < 1 || lanes > kMaxLanes) throw InvalidArgument("node_rate_lanes: lanes must be in 1..kMaxLanes");
   if (j < 0 || j > model_.N()) throw InvalidArgument("node_rate_lanes: need 0 <= j <= N");
   PackState p, dp;
   for (int i = 0; i < kStateSize; ++i)  // unused lanes repeat the first state
     for (int l = 0; l < kWidth; ++l) p[i].set(l, y[l < lanes ? l : 0][i]);
   LaneIntegrator li{*this, lanes};
-  li.rhs(j < model_.N() ? 4 * j : 4 * model_.N(), p, dp, -1);
+  li.rhs(j < model_.N() ? 4 * j : 4 * model_.N(), p, dp, -1, interval);
   for (int l = 0; l < lanes; ++l)
     for (int i = 0; i < kStateSize; ++i) dy[l][i] = dp[i].get(l);
 }

@@ -44,7 +44,11 @@ SolveReport AutoSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bo
   }
   const SensitivityEstimate& est = est_;
   if (ws.c0 != keep_c0_) keep_left_ = 0;
-  int M = choose_segments(est.exponent, N);
+  // A term that prescribes the internal wrench's derivative everywhere (the inverse-dynamics
+  // tracking law) removes what makes shooting stiff: single shooting first, as Algorithm 4.
+  // The passive rod's estimate does not apply (docs/cosserat_tracking.md).
+  const bool prescribed = ode.terms.size() == 1 && ode.terms[0]->prescribes_wrench();
+  int M = prescribed ? 1 : choose_segments(est.exponent, N);
   if (keep_left_ > 0) {
     keep_left_--;
     M = std::max(M, keep_segments_);
@@ -69,7 +73,7 @@ SolveReport AutoSolver::solve(ArcLength& ode, Eigen::Matrix<double, 6, 1>& x, bo
   // eigenvalues just outside the unit circle; collocation over all nodes (the staggered scheme,
   // the box scheme with node terms) has none (docs/cosserat.md).
   const bool trapezoidal_in_time = ws.d1 == -1.0;
-  if (trapezoidal_run_ || trapezoidal_in_time || est.per_interval > kTrapezoidalPerInterval)
+  if (!prescribed && (trapezoidal_run_ || trapezoidal_in_time || est.per_interval > kTrapezoidalPerInterval))
     return trapezoidal(SolveReport{});
   collocation_.set_scheme(ArcLengthScheme::RK4);
   SolveReport r;

@@ -222,7 +222,10 @@ struct CollocationSolver::Impl {
     L = o.model().spec().length;
     jb.resize(M + 1);
     for (int i = 0; i <= M; ++i) jb[i] = nodal ? std::min(i, N) : (i * N) / M;
-    for (auto* v : {&Y, &Yt, &Ye, &Yet}) v->assign(M, State::Zero());
+    for (auto* v : {&Y, &Yt}) v->assign(M, State::Zero());
+    // End states; with the trapezoidal rule the node rates, and after them the rates of the
+    // nodes as their interval's end (node terms may differ between a node's two sides).
+    for (auto* v : {&Ye, &Yet}) v->assign(trap ? 2 * M : M, State::Zero());
     for (auto& v : hist) v.assign(M, State::Zero());
     for (auto& v : cand) v.assign(M, State::Zero());
     head = 0;
@@ -389,10 +392,13 @@ struct CollocationSolver::Impl {
     if (stag) return stag_residual(xs, Ys, r);
     ode->base_state(xs.data(), Ys[0]);
     bool ok = true;
-    if (trap) {  // Ye holds the rates f(y) at the nodes
-      for (int j = 0; j < N; ++j) ode->node_rate(j, Ys[j], Yes[j], true);
-      ode->node_rate(N, Ys[N], Yes[N], true);
-      for (int j = 0; j < N; ++j) interval(Ys[j], Ys[j + 1], Yes[j], Yes[j + 1], r.data() + kZ * j);
+    if (trap) {  // Ye holds the rates f(y) at the nodes (as their interval's start, then end)
+      const bool sided = !ode->terms.empty();
+      for (int j = 0; j < N; ++j) ode->node_rate(j, Ys[j], Yes[j], true, sided ? j : -1);
+      ode->node_rate(N, Ys[N], Yes[N], true, sided ? N - 1 : -1);
+      if (sided)
+        for (int j = 1; j < N; ++j) ode->node_rate(j, Ys[j], Yes[M + j], false, j - 1);
+      for (int j = 0; j < N; ++j) interval(Ys[j], Ys[j + 1], Yes[j], end_rate(Yes, j + 1), r.data() + kZ * j);
       intervals += N / 4 + 1;  // N + 1 stage evaluations: about a quarter of an RK4 sweep
       ok = ode->tip_residual(Ys[N], r.data() + kZ * N);
       return ok && r.allFinite();
@@ -413,6 +419,11 @@ struct CollocationSolver::Impl {
     for (int i = 0; i < M - 1; ++i) continuity(Yes[i], Ys[i + 1], r.data() + kZ * i);
     ok = ode->tip_residual(Yes[M - 1], r.data() + kZ * (M - 1)) && ok;
     return ok && r.allFinite();
+  }
+
+  // The trapezoidal rule's rate of node j as the end of interval j - 1 (rates: Ye or Yet).
+  const State& end_rate(const std::vector<State>& rates, int j) const {
+    return !ode->terms.empty() && j < N ? rates[M + j] : rates[j];
   }
 
   // The scaled residual that segment i's end state ye enters: continuity with the next start,
@@ -520,11 +531,15 @@ struct CollocationSolver::Impl {
       }
       // Trapezoidal rule: a node's perturbation changes its rate only: intervals i - 1 and i.
       // The perturbed rates are evaluated kMaxLanes columns at a time in SIMD lanes.
-      State dys[K];
+      // With node terms a node's rate is taken for each interval beside it (end_rate).
+      State dys[K], dye[K];
+      const bool sided = !ode->terms.empty() && i >= 1 && i < N;
       for (int c0 = first; c0 < nc; c0 += K) {
         const int m = std::min(K, nc - c0);
         for (int q = 0; q < m; ++q) eps[q] = perturbed_start(i, c0 + q, ys[q]);
-        ode->node_rate_lanes(i, ys, dys, m);
+        ode->node_rate_lanes(i, ys, dys, m, ode->terms.empty() ? -1 : std::min(i, N - 1));
+        if (sided) ode->node_rate_lanes(i, ys, dye, m, i - 1);
+        const State* as_end = sided ? dye : dys;
         for (int q = 0; q < m; ++q) {
           const int c = c0 + q;
           const double e = eps[q];
@@ -534,22 +549,27 @@ struct CollocationSolver::Impl {
           // take the whole residual.
           const bool additive = i >= 1 && (c < 3 || c >= 6);
           if (additive) {
-            const double hh = 0.5 * ode->model().ds();
-            const State df = dys[q] - Ye[i];
-            const Vec3 dk = curvature(Y[i], df);
-            double g[kZ];
-            const double he = hh / e;
-            for (int k = 0; k < kZ; ++k) g[k] = he * (k >= 3 && k < 6 ? dk[k - 3] : df[k < 3 ? k : k + 6] * isc[k]);
-            for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (k == c ? 1.0 : 0.0) - g[k]);
-            if (i < N)
-              for (int k = 0; k < kZ; ++k) lu.A(i, k, c, (k == c ? -1.0 : 0.0) - g[k]);
+            const double hh = 0.5 * ode->model().ds(), he = hh / e;
+            // g: -(the residual's change) + its own +-1, for the rate as interval i - 1's end
+            // (side 0) and as interval i's start (side 1).
+            for (int side = 0; side < 2 && (side == 0 || i < N); ++side) {
+              const State df = side == 0 ? State(as_end[q] - end_rate(Ye, i)) : State(dys[q] - Ye[i]);
+              const Vec3 dk = curvature(Y[i], df);
+              for (int k = 0; k < kZ; ++k) {
+                const double g = he * (k >= 3 && k < 6 ? dk[k - 3] : df[k < 3 ? k : k + 6] * isc[k]);
+                if (side == 0)
+                  lu.B(i - 1, k, c, (k == c ? 1.0 : 0.0) - g);
+                else
+                  lu.A(i, k, c, (k == c ? -1.0 : 0.0) - g);
+              }
+            }
           } else if (i >= 1) {
-            interval(Y[i - 1], ys[q], Ye[i - 1], dys[q], r);
+            interval(Y[i - 1], ys[q], Ye[i - 1], as_end[q], r);
             for (int k = 0; k < kZ; ++k) lu.B(i - 1, k, c, (r[k] - Rv[kZ * (i - 1) + k]) * (1.0 / e));
           }
           if (i < N) {
             if (!additive) {
-              interval(ys[q], Y[i + 1], dys[q], Ye[i + 1], r);
+              interval(ys[q], Y[i + 1], dys[q], end_rate(Ye, i + 1), r);
               for (int k = 0; k < kZ; ++k) lu.A(i, k, c, (r[k] - Rv[kZ * i + k]) * (1.0 / e));
             }
           } else {

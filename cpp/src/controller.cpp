@@ -239,10 +239,15 @@ void TrackingController::ensure_targets() {
   }
 }
 
-int TrackingController::interval_of(int k, int record_node) const {
-  // Interval whose piecewise-linear N^d, M^d this RK4 stage belongs to: the first stage of
-  // interval j is the node evaluation of node j (record_node >= 0); the last stage of
-  // interval j - 1 is node j with record_node = -1.
+int TrackingController::interval_of(const PointKinematics& pk, int record_node) const {
+  // Interval whose piecewise-linear N^d, M^d this evaluation belongs to: the caller's, where
+  // it says (the trapezoidal rule in arc length evaluates a node for each side: with one slope
+  // for both, a jump of M^d at a node was integrated by halves into the wrong intervals and
+  // Newton's difference Jacobian, evaluated without recording, saw another slope than the
+  // residual). Else an RK4 stage: the first stage of interval j is the node evaluation of
+  // node j (record_node >= 0); the last stage of interval j - 1 is node j with record_node = -1.
+  const int k = pk.point;
+  if (pk.interval >= 0) return std::clamp(pk.interval, 0, nn_ - 2);
   // Node 0 has no interval before it: the collocation solvers evaluate a node's rate without
   // recording (record_node = -1) in their difference Jacobians, also at node 0 (found by
   // AddressSanitizer: interval -1 read out of bounds).
@@ -252,13 +257,18 @@ int TrackingController::interval_of(int k, int record_node) const {
   return std::clamp(iv, 0, nn_ - 2);
 }
 
+bool TrackingController::prescribes_wrench() const {
+  if (law != TrackingLaw::InverseDynamics) return false;
+  return std::all_of(active.begin(), active.end(), [](double a) { return a > 0.5; });
+}
+
 bool TrackingController::wrench_derivative(const PointKinematics& pk, int record_node, Vec3& n_s,
                                            Vec3& m_s) {
   if (law != TrackingLaw::InverseDynamics) return false;
   ensure_targets();
   const PointData& d = pt_[pk.point];
   if (!d.on) return false;  // failed actuator: the rod's own (3.1) with the known loads
-  const int iv = interval_of(pk.point, record_node);
+  const int iv = interval_of(pk, record_node);
   const Mat3& R = *pk.R;
   n_s = R * (pk.u.cross(d.nd) + sl_n_[iv]);
   m_s = R * (pk.u.cross(d.md) + sl_m_[iv]);
@@ -293,7 +303,7 @@ void TrackingController::add(const PointKinematics& pk, const Vec3& f_known, con
     b = c.rho_j.cwiseProduct(at(rutt0_)) + cv2 * s.b_bt.cwiseProduct(at(rut0_) - pk.ut) +
         cp2 * s.k_bt.cwiseProduct(at(ru0_) - pk.u);
   } else {
-    const int iv = interval_of(k, record_node);
+    const int iv = interval_of(pk, record_node);
     // Current local internal force from (3.8) inverted: R^T n = K_se (v - v*) + B_se v_t.
     const Vec3 nloc = d.k_se.cwiseProduct(pk.v - d.vstar) + d.b_se.cwiseProduct(pk.vt);
     // (3.1) solved for the load that gives n = R N^d, m = R M^d (closed loop (3.17));

@@ -27,8 +27,10 @@ class ArcLength {
   bool tip_residual(const State& y, double* r);
   // The right-hand side y_s = f(y) at node j (its own stage slot: 4 j, the tip slot for j = N),
   // for collocation in arc length; records the node's outputs in ws.trial when `record`.
-  void node_rate(int j, const State& y, State& dy, bool record) {
-    rhs(j < model_.N() ? 4 * j : 4 * model_.N(), y, dy, record ? j : -1);
+  // `interval`: the interval (j - 1 or j) the rate serves (PointKinematics::interval), for
+  // node terms whose loads differ between the two sides of a node; -1: not said.
+  void node_rate(int j, const State& y, State& dy, bool record, int interval = -1) {
+    rhs(j < model_.N() ? 4 * j : 4 * model_.N(), y, dy, record ? j : -1, interval);
   }
 
   // Scaled tip residuals of up to kMaxLanes guesses at once, integrated side by side (SIMD
@@ -58,7 +60,7 @@ class ArcLength {
   void record_segment_sweep();
   // node_rate of `lanes` states at node j at once, without recording: the difference columns
   // of the trapezoidal rule in arc length.
-  void node_rate_lanes(int j, const State* y, State* dy, int lanes);
+  void node_rate_lanes(int j, const State* y, State* dy, int lanes, int interval = -1);
 
   // The staggered scheme in arc length (collocation.hpp, ArcLengthScheme::Staggered): the
   // strains and internal wrench at the midpoint of each interval, the kinematics (p, R, q, w)
@@ -91,7 +93,7 @@ class ArcLength {
 
  private:
   // Right-hand side at RK4 slot `slot` (see Workspace); records the slot's trial values.
-  void rhs(int slot, const State& y, State& dy, int record_node);
+  void rhs(int slot, const State& y, State& dy, int record_node, int interval = -1);
 
   friend struct LaneIntegrator;
   const RodModel& model_;

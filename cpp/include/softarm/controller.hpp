@@ -64,6 +64,8 @@ class TrackingController : public NodeTerm {
   // InverseDynamics fast path: with the loads of add(), (3.1) reduces to
   // n_s = R (u^ N^d + N^d_s), m_s = R (u^ M^d + M^d_s); evaluated directly.
   bool wrench_derivative(const PointKinematics& k, int record_node, Vec3& n_s, Vec3& m_s) override;
+  // InverseDynamics with every node's actuation on (a failed node is the passive rod there).
+  bool prescribes_wrench() const override;
 
   // --- outputs of the last solve, per node ---------------------------------------------
   std::vector<Vec3> f_a, l_a;           // applied actuator force [N/m] and moment [N m/m], global
@@ -83,7 +85,7 @@ class TrackingController : public NodeTerm {
   void shift_history();
   void predict_base(const Vec3& nd0, const Vec3& md0);
   void ensure_targets();
-  int interval_of(int k, int record_node) const;
+  int interval_of(const PointKinematics& pk, int record_node) const;
 
   Simulator& sim_;
   const RodModel& model_;

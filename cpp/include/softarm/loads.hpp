@@ -32,6 +32,11 @@ struct PointKinematics {
   // References to the integrator's values at this stage (valid during the call only).
   const Vec3 &v, &u, &q, &w;       // strains, velocities (local frame)
   const Vec3 &vt, &ut, &qt, &wt;   // time derivatives by the BDF formula (3.3)
+  // The interval whose arc-length step this evaluation belongs to, where the caller says so:
+  // the trapezoidal rule in arc length evaluates a node once for each interval beside it.
+  // -1: an RK4 stage (the first stage of interval j is node j's evaluation with record_node
+  // = j, the last one node j + 1's with record_node = -1).
+  int interval = -1;
 };
 
 // A per-node term of (3.4), e.g. an actuator or the inverse-dynamics controller (3.10).
@@ -54,6 +59,10 @@ class NodeTerm {
                                  Vec3& /*m_s*/) {
     return false;
   }
+  // True when wrench_derivative prescribes n_s, m_s at every point in this step: the
+  // arc-length ODE's n, m then no longer pass through the rod's inertia and stiffness, so
+  // single shooting is not stiff (no exp(lambda L) growth), and AutoSolver takes it.
+  virtual bool prescribes_wrench() const { return false; }
 };
 
 }  // namespace softarm
