@@ -92,7 +92,8 @@ class Simulator:
         side by side), down to one interval per segment (collocation over all nodes), with
         more segments after a failure; over all nodes where one RK4 interval is too long or the
         trapezoidal rule runs in time, the staggered scheme in arc length (the box scheme
-        with attached node terms). "shooting" (the dissertation's single shooting only),
+        with attached node terms). With the inverse-dynamics tracking law on every node
+        (it prescribes the wrench's derivative, so shooting is not stiff), single shooting. "shooting" (the dissertation's single shooting only),
         "multiple_shooting" (banded LU, ``segments`` fixed), "collocation" (``segments``
         fixed, default N), "collocation_trapezoidal" (the box scheme: the trapezoidal rule in
         arc length) or "collocation_staggered" (strains and wrenches at the interval
